@@ -9,7 +9,7 @@ Run: python bench/bench_formation.py [--quick]
    aspect ratios a/b = 1..10 (a = 2 m). Errors of both are measured with the exact arc length.
    Target: exact error <= 1e-9 of the perimeter and >= 20x faster.
    The exact method (targets reduced to the first quarter, a start from closed-form Jacobi
-   nodes, one vectorised ellipeinc call and a fourth-order inverse-Taylor step; see
+   nodes, one scalar ellipeinc evaluation per target and a fourth-order inverse-Taylor step; see
    `controllers/ellipse.py`) is timed
    - cold: `ellipse_points_uncached`, computed afresh as during a ramp of a, b or shift, when
      the parameters change every tick; only the shift = 0 layout of m (which targets mirror

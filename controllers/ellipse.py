@@ -24,8 +24,9 @@ with scipy's `ellipeinc(phi, m)` / `ellipe(m)`, which take the PARAMETER m = k²
 modulus k). Perimeter P = 4 max(a, b) E(m).
 
 Inverting s(t). A fresh placement runs every tick while a, b or shift ramp, and at 5-50 points
-its cost is per-call overhead (~0.7 µs per scipy call, ~15 ns per Python float operation), not
-the elliptic integrals, so the inversion is built to need ONE `ellipeinc` call:
+its cost is per-call overhead (~0.2 µs per scalar `ellipeinc`, ~15 ns per Python float
+operation), not the elliptic integrals, so the inversion is built to need ONE `ellipeinc`
+evaluation per target:
 
 1. Symmetry. Every target is reduced to the first quarter and to the standard problem
    E(φ | m) = z E(m), φ in [0, π/2], z in [0, 1] (φ = π/2 − t for a >= b, φ = t for a < b),
@@ -38,7 +39,8 @@ the elliptic integrals, so the inversion is built to need ONE `ellipeinc` call:
    E). The points crowd toward the pointed vertex φ = π/2 (spacing ~k' there), where the
    inverse has its nearest complex singularity, so a cubic Hermite inverse interpolant on them
    (quintic for b/a < 1/12) is close enough for one evaluation down to b/a = 1/30 (measured).
-3. One exact evaluation. All targets go to one vectorised `ellipeinc` call; a fourth-order
+3. One exact evaluation per target (scipy's scalar `cython_special.ellipeinc`: the same cephes
+   code and values as the ufunc, without its ~0.7 µs dispatch); a fourth-order
    inverse-Taylor step (Δ = dE/dφ = sqrt(1 − m sin²φ) and its derivatives are closed-form trig)
    leaves an error ~|x| (x/ρ)⁴, x the Newton step and ρ the distance to the zeros of Δ at
    π/2 ± i y0; the result is accepted without another integral when a bound on that is within
@@ -60,7 +62,12 @@ from functools import lru_cache
 from math import asin, atan2, cos, isfinite, log, nextafter, pi, sin, sqrt
 
 import numpy as np
-from scipy.special import ellipe, ellipeinc
+from scipy.special import cython_special, ellipe, ellipeinc
+
+# Scalar forms of the same cephes routines (identical values): a scalar ufunc call costs
+# ~0.7 µs of dispatch, these ~0.03-0.2 µs.
+_ellipe = cython_special.ellipe
+_ellipeinc = cython_special.ellipeinc
 
 TWO_PI = 2.0 * np.pi
 HALF_PI = 0.5 * pi
@@ -75,7 +82,7 @@ def perimeter(a: float, b: float) -> float:
     big, small = max(a, b), min(a, b)
     if big == 0.0:
         return 0.0
-    return 4.0 * big * float(ellipe(1.0 - (small / big) ** 2))
+    return 4.0 * big * _ellipe(1.0 - (small / big) ** 2)
 
 
 def arc_length(t: np.ndarray, a: float, b: float) -> np.ndarray:
@@ -215,17 +222,15 @@ def _refine(
 ) -> None:
     """Solve each (index, φ, lo, hi, e, retry) of todo into phis[index].
 
-    Per round one `ellipeinc` call for all, then per target: the series step if its bound is
-    met (done), else the step if trusted, else Newton, else bisection, inside [lo, hi], which
-    each evaluation narrows. From the Jacobi start one round does for b/a >= 1/30; flat
-    ellipses take a few more. A wrong value from scipy (see `_start`) is never accepted (its
-    step is not trusted) but may close the bracket on the wrong side; a bracket that closes
-    with the residual still above the tolerance is therefore opened again, once."""
+    Per round one `ellipeinc` evaluation per target, then per target: the series step if
+    its bound is met (done), else the step if trusted, else Newton, else bisection, inside
+    [lo, hi], which each evaluation narrows. From the Jacobi start one round does for
+    b/a >= 1/30; flat ellipses take a few more. A wrong value from scipy (see `_start`) is
+    never accepted (its step is not trusted) but may close the bracket on the wrong side; a
+    bracket that closes with the residual still above the tolerance is therefore opened
+    again, once."""
     for _ in range(200):
-        if len(todo) == 1:
-            vals = [float(ellipeinc(todo[0][1], m))]
-        else:
-            vals = ellipeinc([item[1] for item in todo], m).tolist()
+        vals = [_ellipeinc(item[1], m) for item in todo]
         left = []
         for (i, phi, lo, hi, e, retry), val in zip(todo, vals, strict=True):
             g = e - val
@@ -301,7 +306,7 @@ class _Quarter:
         self.big, small = (a, b) if self.a_major else (b, a)
         self.m = 1.0 - (small / self.big) ** 2  # as `perimeter` and `arc_length` round it
         self.kp = sqrt(1.0 - self.m)  # k' of that m: the nodes then match ellipeinc(., m)
-        self.eq = float(ellipe(self.m))
+        self.eq = _ellipe(self.m)
 
     def reduce(self, f: float) -> tuple[int, float]:
         """(quadrant, z) of the target at fraction f in [0, 1] of the perimeter."""

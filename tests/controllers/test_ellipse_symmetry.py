@@ -148,24 +148,32 @@ def test_degenerate_sizes():
 
 @pytest.mark.parametrize("ratio", [1.0001, 1.5, 2, 3, 5, 10, 20, 30])
 def test_one_ellipeinc_call_for_aspect_ratios_up_to_30(monkeypatch, ratio):
-    """The a-priori bound accepts every target after the first evaluation (b/a >= 1/30)."""
-    calls = []
+    """The a-priori bound accepts every target after its first evaluation (b/a >= 1/30):
+    as many `ellipeinc` calls as targets that go to the solver."""
+    calls, targets = [], []
+    refine = ellipse._refine
 
     def counting(phi, m):
-        calls.append(np.size(phi))
+        calls.append(phi)
         return ellipeinc(phi, m)
 
-    monkeypatch.setattr(ellipse, "ellipeinc", counting)
+    def recording(phis, todo, *args):
+        targets.extend(todo)
+        return refine(phis, todo, *args)
+
+    monkeypatch.setattr(ellipse, "_ellipeinc", counting)
+    monkeypatch.setattr(ellipse, "_refine", recording)
     for m in range(1, 51):
         for a, b in ((2.0, 2.0 / ratio), (2.0 / ratio, 2.0)):
             for shift in (0.0, 0.37):
                 calls.clear()
+                targets.clear()
                 ellipse_points_uncached(a, b, m, shift)
-                assert len(calls) <= 1, (a, b, m, shift, calls)
+                assert len(calls) == len(targets), (a, b, m, shift, calls)
 
 
 def test_circle_needs_no_integral(monkeypatch):
-    monkeypatch.setattr(ellipse, "ellipeinc", None)  # would raise if called
+    monkeypatch.setattr(ellipse, "_ellipeinc", None)  # would raise if called
     pts = ellipse_points_uncached(1.5, 1.5, 7, 0.2)
     np.testing.assert_allclose(np.hypot(*pts.T), 1.5, rtol=1e-15)
 
@@ -226,10 +234,9 @@ def test_wrong_ellipeinc_values_at_jacobi_points_do_no_harm(monkeypatch):
                 cases.append((q, e / q.eq))
 
     def wrong_at_nodes(phi, m):
-        out = np.asarray(ellipeinc(phi, m), dtype=float)
-        return out + 0.25 * np.isin(out * 0 + phi, list(node_phis))
+        return float(ellipeinc(phi, m)) + (0.25 if phi in node_phis else 0.0)
 
-    monkeypatch.setattr(ellipse, "ellipeinc", wrong_at_nodes)
+    monkeypatch.setattr(ellipse, "_ellipeinc", wrong_at_nodes)
     for q, z in cases:
         (phi,) = q.angles([z])
         assert ellipeinc_median(phi, q.m) == pytest.approx(z * q.eq, rel=0, abs=1e-14)
@@ -246,12 +253,12 @@ def test_a_wrong_value_at_the_start_is_detected_and_stepped_around(monkeypatch, 
         q = ellipse._Quarter(1.0, ratio)
         quintic = q.kp < ellipse._QUINTIC_BELOW
         cases += [(q, z, ellipse._start(z * q.eq, nodes, q.m, quintic)[0]) for z in rng.random(20)]
-    starts = [start for *_, start in cases]
+    starts = {start for *_, start in cases}
 
     def wrong_at_starts(phi, m):
-        return np.asarray(ellipeinc(phi, m)) + sign * 0.25 * np.isin(phi, starts)
+        return float(ellipeinc(phi, m)) + (sign * 0.25 if phi in starts else 0.0)
 
-    monkeypatch.setattr(ellipse, "ellipeinc", wrong_at_starts)
+    monkeypatch.setattr(ellipse, "_ellipeinc", wrong_at_starts)
     for q, z, _ in cases:
         (phi,) = q.angles([z])
         assert ellipeinc_median(phi, q.m) == pytest.approx(z * q.eq, rel=0, abs=1e-14)
