@@ -85,41 +85,72 @@ class Planner:
         self._limiters = [RateLimiter(v, r, T) for v, r in zip((a, b, shift), rates, strict=True)]
         self._k = 0
         self._stage_no = 0
+        self._stage = first
+        self._poe = 0
+        self._shape: np.ndarray | None = None
+        self._limiting = False  # a limiter moved last tick: the shape must be rebuilt
         self._theta: float | None = None
         self._osc_start = 0.0
         self._osc_co: tuple[float, ...] | None = None
+        self._alpha = np.zeros(2)
 
     def sample(self) -> PlannerSample:
         """The sample for the next tick (t = kT), then advance."""
         cfg = self.config
         t = self._k * cfg.period
         number = stage_number(t, cfg.stage_seconds)
-        stage = self.experiment.stage(number)
         started = number != self._stage_no
-        self._stage_no = number
-        a, b, poe, shift = stage.shape_m
-        for limiter, target in zip(self._limiters, (a, b, shift), strict=True):
-            limiter.set_target(target)
-        shape = np.array(
-            [self._limiters[0].value, self._limiters[1].value, poe, self._limiters[2].value]
-        )
-        for limiter in self._limiters:
-            limiter.step()
+        if started:
+            self._enter_stage(number, t)
         pose, rate = vc_pose(cfg.path, t, cfg.path_params)
         if self._theta is not None:  # unwrap: the nearest turn to the last heading
             pose[2] = self._theta + math.remainder(pose[2] - self._theta, math.tau)
         self._theta = float(pose[2])
-        if stage.co != self._osc_co:
-            self._osc_co, self._osc_start = stage.co, t
-        osc, alpha = oscillator_reference(stage.co, t - self._osc_start)
+        osc = oscillator_state(self._osc_co, t - self._osc_start)
         self._k += 1
         ref = Reference(
-            vc=pose, vc_rate=rate, shape=shape, oscillator=osc, alpha=alpha, stage=number
+            vc=pose,
+            vc_rate=rate,
+            shape=self._next_shape(),
+            oscillator=osc,
+            alpha=self._alpha,
+            stage=number,
         )
-        return PlannerSample(t, number, stage, started, ref)
+        return PlannerSample(t, number, self._stage, started, ref)
+
+    def _enter_stage(self, number: int, t: float) -> None:
+        """A new stage: its shape becomes the limiters' target; new CO values restart the
+        reference oscillator (the same values carry it on)."""
+        stage = self.experiment.stage(number)
+        self._stage_no, self._stage = number, stage
+        a, b, self._poe, shift = stage.shape_m
+        for limiter, target in zip(self._limiters, (a, b, shift), strict=True):
+            limiter.set_target(target)
+        self._shape = None
+        if stage.co != self._osc_co:
+            self._osc_co, self._osc_start = stage.co, t
+            self._alpha = _read_only(np.array(stage.co[4:6], dtype=float))
+
+    def _next_shape(self) -> np.ndarray:
+        """(a, b, poe, shift) for this tick, then one limiter step. Shared and read-only:
+        the same array for as long as no limiter moves (most ticks)."""
+        if self._shape is None or self._limiting:
+            a, b, shift = (limiter.value for limiter in self._limiters)
+            self._shape = _read_only(np.array([a, b, self._poe, shift], dtype=float))
+        self._limiting = False
+        for limiter in self._limiters:
+            if limiter.remaining:
+                limiter.step()
+                self._limiting = True
+        return self._shape
 
 
-def oscillator_reference(co: tuple[float, ...], t: float) -> tuple[np.ndarray, np.ndarray]:
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+def oscillator_state(co: tuple[float, ...], t: float) -> np.ndarray:
     """Reference oscillator (ξx0, ξy0, ζx0, ζy0) at time t from its start values (eq. 4.8-4.9).
 
     Exact solution of ξ̇ = ζ, ζ̇ = -αξ per axis: ξ = cos(√α t)ξ(0) + sin(√α t)/√α ζ(0) (the
@@ -128,11 +159,15 @@ def oscillator_reference(co: tuple[float, ...], t: float) -> tuple[np.ndarray, n
     """
     x0, y0, vx0, vy0, ax, ay = co
     out = np.empty(4)
-    for axis, (xi, zeta, alpha) in enumerate(((x0, vx0, ax), (y0, vy0, ay))):
-        w = math.sqrt(max(alpha, 0.0))
-        if w > 0:
-            c, s = math.cos(w * t), math.sin(w * t)
-            out[axis], out[axis + 2] = c * xi + s / w * zeta, -w * s * xi + c * zeta
-        else:
-            out[axis], out[axis + 2] = xi + zeta * t, zeta
-    return out, np.array([ax, ay], dtype=float)
+    out[0], out[2] = _axis_state(x0, vx0, ax, t)
+    out[1], out[3] = _axis_state(y0, vy0, ay, t)
+    return out
+
+
+def _axis_state(xi: float, zeta: float, alpha: float, t: float) -> tuple[float, float]:
+    """(ξ, ζ) at t of ξ̇ = ζ, ζ̇ = −αξ from (ξ, ζ) at 0; α = 0: constant velocity."""
+    w = math.sqrt(max(alpha, 0.0))
+    if w > 0:
+        c, s = math.cos(w * t), math.sin(w * t)
+        return c * xi + s / w * zeta, -w * s * xi + c * zeta
+    return xi + zeta * t, zeta

@@ -56,6 +56,26 @@ def test_planner_limits_the_shape_and_unwraps_the_heading():
     assert np.max(np.abs(np.diff(theta))) < 0.1
 
 
+def test_published_shape_is_the_limiters_value_every_tick():
+    """The planner reuses its shape array while no limiter moves: every tick must still
+    carry the value of limiters stepped tick by tick, the arrival included, and the shared
+    array must be read-only."""
+    exp = read_edf(example_path("dynamic_formation"))
+    planner = Planner(exp)
+    limiters = [RateLimiter(v, 0.1, 0.1) for v in np.array(exp.stage(1).shape_m)[[0, 1, 3]]]
+    for k in range(900):
+        sample = planner.sample()
+        a, b, poe, shift = sample.stage.shape_m
+        for limiter, target in zip(limiters, (a, b, shift), strict=True):
+            limiter.set_target(target)
+        want = [limiters[0].value, limiters[1].value, poe, limiters[2].value]
+        assert sample.reference.shape.tolist() == want, k
+        for limiter in limiters:
+            limiter.step()
+    with pytest.raises(ValueError):
+        sample.reference.shape[0] = 0.0
+
+
 def test_oscillator_reference_is_exact_with_one_over_root_alpha():
     planner = Planner(read_edf(example_path("oscillator")))
     samples = [planner.sample() for _ in range(3600)]
