@@ -26,7 +26,7 @@ import numpy as np
 from controllers.base import Gains
 from gcs.experiment.edf import Experiment, Stage
 from gcs.experiment.planner import Planner
-from gcs.logbook import LogWriter, TeamLogWriter
+from gcs.logbook import TeamLogWriter
 from gcs.runner import RunConfig, Runner
 from gcs.runner.bus import Bus
 from gcs.runner.links import Fleet
@@ -40,8 +40,7 @@ STAGES = [
     ("agents", Team, "tick"),
     ("command", Fleet, "command"),
     ("log rows", Runner, "_robot_rows"),
-    ("robot logs", TeamLogWriter, "write_block"),
-    ("planner log", LogWriter, "write_row"),
+    ("logs", TeamLogWriter, "write_block"),
     ("world", Fleet, "advance"),
 ]
 

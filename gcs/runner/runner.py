@@ -21,7 +21,7 @@ from controllers.base import Gains
 from gcs import __version__
 from gcs.experiment.edf import MAX_STAGES, Experiment, format_edf
 from gcs.experiment.planner import Planner, PlannerConfig, PlannerSample
-from gcs.logbook import LogWriter, TeamLogWriter, create_run_folder, write_metadata
+from gcs.logbook import TeamLogWriter, create_run_folder, write_metadata
 from gcs.logbook.writer import FormatWorker
 from gcs.runner.bus import Bus
 from gcs.runner.links import Fleet, RobotLink, open_link
@@ -214,7 +214,7 @@ class Runner:
         all_run = len(self.rows) == self.n
         self._log_rows = slice(None) if all_run else self.rows  # a view beats a gather
         self._block = np.empty((len(self.rows), len(ROBOT_COLUMNS)))
-        self._planner_line = np.empty(len(PLANNER_COLUMNS))
+        self._planner_line = np.empty((1, len(PLANNER_COLUMNS)))
         self._codes_stage = None
         self._codes_now = np.zeros(0, dtype=int)
         if not 0.0 <= config.bus_delay < float("inf"):
@@ -232,7 +232,7 @@ class Runner:
         self.duration = MAX_STAGES * planner_cfg.stage_seconds if duration is None else duration
         self.run_dir: Path | None = None
 
-    def _open_logs(self) -> tuple[TeamLogWriter, LogWriter]:
+    def _open_logs(self) -> tuple[TeamLogWriter, TeamLogWriter]:
         cfg = self.config
         exp = cfg.experiment
         started = datetime.now()
@@ -266,13 +266,14 @@ class Runner:
         robots = TeamLogWriter(
             [self.run_dir / f"robot{r + 1}.txt" for r in self.rows], ROBOT_COLUMNS, comments
         )
-        planner = LogWriter(self.run_dir / "planner.txt", PLANNER_COLUMNS, comments)
-        self._log_worker = FormatWorker([*robots.files, planner.file])
+        # One file fed one row per tick: the team writer's preallocated buffer costs a copy.
+        planner = TeamLogWriter([self.run_dir / "planner.txt"], PLANNER_COLUMNS, comments)
+        self._log_worker = FormatWorker([*robots.files, *planner.files])
         robots.use_worker(self._log_worker)
         planner.use_worker(self._log_worker)
         return robots, planner
 
-    def _close_logs(self, robots: TeamLogWriter, planner: LogWriter) -> None:
+    def _close_logs(self, robots: TeamLogWriter, planner: TeamLogWriter) -> None:
         """Every queued row to the worker, the worker to the end, then the files."""
         robots.flush()
         planner.flush()
@@ -318,7 +319,7 @@ class Runner:
                 )
                 fleet.command(out.v, out.omega)
                 robot_log.write_block(self._robot_rows(sample, codes, pose, vel, true, out))
-                planner_log.write_row(self._planner_row(sample))
+                planner_log.write_block(self._planner_row(sample))
                 if cfg.on_tick is not None:
                     cfg.on_tick(self._snapshot(sample, codes, pose, true, vel, out, fleet))
                 if self.realtime:
@@ -367,11 +368,12 @@ class Runner:
         return self._codes_now
 
     def _planner_row(self, sample: PlannerSample) -> np.ndarray:
+        """This tick's planner log line (1, PLANNER_COLUMNS), filled into one reused array."""
         ref = sample.reference
-        row = self._planner_line
+        row = self._planner_line[0]
         row[0], row[1] = sample.t, sample.stage_number
         row[2:5], row[5:8], row[8:12], row[12:16] = ref.vc, ref.vc_rate, ref.shape, ref.oscillator
-        return row
+        return self._planner_line
 
     def _snapshot(self, sample, codes, pose, true, vel, out, fleet) -> TickSnapshot:
         msg = out.next
