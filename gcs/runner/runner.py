@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.base import Gains
+from controllers.base import EVERY, Gains
 from gcs import __version__
 from gcs.experiment.edf import MAX_STAGES, Experiment, format_edf
 from gcs.experiment.planner import Planner, PlannerConfig, PlannerSample
@@ -212,8 +212,12 @@ class Runner:
         self.rows = np.flatnonzero(self.enabled)
         """0-based indices of the robots that run (one log file each)."""
         all_run = len(self.rows) == self.n
-        self._log_rows = slice(None) if all_run else self.rows  # a view beats a gather
-        self._block = np.empty((len(self.rows), len(ROBOT_COLUMNS)))
+        self._log_rows = EVERY if all_run else self.rows  # a view beats a gather
+        self._team_rows = np.empty((self.n, len(ROBOT_COLUMNS)))
+        """Every robot's log line of the tick; the running robots' rows are logged."""
+        self._codes_logged: np.ndarray | None = None
+        self._stage_logged = 0
+        self._code_pair = np.zeros((self.n, 2))
         self._planner_line = np.empty((1, len(PLANNER_COLUMNS)))
         self._codes_stage = None
         self._codes_now = np.zeros(0, dtype=int)
@@ -338,25 +342,37 @@ class Runner:
 
     def _robot_rows(self, sample, codes, pose, vel, true, out) -> np.ndarray:
         """This tick's lines of the robot logs, one row per running robot (ROBOT_COLUMNS),
-        filled into one reused array (the log writer copies it)."""
+        joined by one `concatenate` into one reused array (the log writer copies it): on a
+        few robots each numpy call costs the same whatever its size, so one call, not 14."""
         msg = out.next
-        sel = self._log_rows
-        block = self._block
-        block[:, 0] = sample.t
-        block[:, 1:4] = pose[sel]
-        block[:, 4:6] = vel[sel]
-        block[:, 6] = out.v[sel]
-        block[:, 7] = out.omega[sel]
-        block[:, 8:10] = msg["hand"][sel]
-        block[:, 10] = codes[sel]
-        block[:, 11] = sample.stage_number
-        block[:, 12] = msg["team"][sel]
-        block[:, 13:16] = msg["vc"][sel]
-        block[:, 16:18] = out.target[sel]
-        block[:, 18:20] = msg["xi"][sel] if "xi" in msg else np.nan
-        block[:, 20:22] = msg["zeta"][sel] if "zeta" in msg else np.nan
-        block[:, 22:25] = true[sel]
-        return block
+        team = self._team_rows
+        team[:, 0] = sample.t
+        np.concatenate(
+            (
+                pose,
+                vel,
+                out.v[:, None],
+                out.omega[:, None],
+                msg["hand"],
+                self._code_columns(codes, sample.stage_number),
+                msg["team"][:, None],
+                msg["vc"],
+                out.target,
+                msg["xi"],
+                msg["zeta"],
+                true,
+            ),
+            axis=1,
+            out=team[:, 1:],
+        )
+        return team if self._log_rows is EVERY else team[self._log_rows]
+
+    def _code_columns(self, codes: np.ndarray, stage: int) -> np.ndarray:
+        """The (code, stage) columns of the robot logs, kept while the stage holds."""
+        if codes is not self._codes_logged or stage != self._stage_logged:
+            self._codes_logged, self._stage_logged = codes, stage
+            self._code_pair = np.column_stack((codes, np.full(len(codes), stage))).astype(float)
+        return self._code_pair
 
     def _codes(self, stage) -> np.ndarray:
         """The stage's leader array with robots that do not run set to 0 (kept per stage,
