@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,9 +52,9 @@ class RateLimiter:
         return self.value
 
 
-@dataclass(frozen=True)
-class PlannerSample:
-    """Everything the planner publishes for one tick."""
+class PlannerSample(NamedTuple):
+    """Everything the planner publishes for one tick (immutable; a tuple builds in a third
+    of a frozen dataclass's time, and one is built every tick)."""
 
     t: float
     stage_number: int
