@@ -237,11 +237,14 @@ class FormatWorker:
         assert proc.stdin is not None
         with contextlib.suppress(OSError):
             proc.stdin.close()
+        # A blocking wait returns the moment the child exits (`wait(timeout)` polls with
+        # sleeps of up to 50 ms); the timer kills a child that hangs.
+        killer = threading.Timer(timeout, proc.kill)
+        killer.start()
         try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
             proc.wait()
+        finally:
+            killer.cancel()
 
 
 _WORKER_SCRIPT = str(Path(__file__).with_name("format_worker.py"))

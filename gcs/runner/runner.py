@@ -7,6 +7,7 @@ Real time: ticks follow the wall clock, as real links require.
 
 from __future__ import annotations
 
+import functools
 import subprocess
 import threading
 import time
@@ -187,7 +188,10 @@ def _stages(numbers: list[int]) -> str:
     return "stages " + ", ".join(map(str, numbers))
 
 
+@functools.cache
 def _git_describe() -> str:
+    """The checkout's `git describe`, once per process (~15 ms): the code a process runs
+    was loaded at its start, so later edits to the files would not describe it anyway."""
     try:
         out = subprocess.run(
             ["git", "describe", "--always", "--dirty"],

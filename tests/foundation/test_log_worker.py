@@ -107,3 +107,14 @@ def test_a_worker_that_cannot_start_leaves_the_formatting_here(tmp_path, monkeyp
     worker.close()
     team.close()
     assert (tmp_path / "r0.txt").read_text() == "% x\n% a b c\n" + format_block(ticks[:, 0])
+
+
+def test_close_kills_a_worker_that_never_exits(tmp_path):
+    """A hung child (stopped here) is killed after the timeout: the run still ends."""
+    team = _team(tmp_path, 1)
+    worker = FormatWorker(team.files)
+    proc = worker._proc
+    os.kill(proc.pid, signal.SIGSTOP)
+    worker.close(timeout=0.3)
+    team.close()
+    assert proc.returncode == -signal.SIGKILL
