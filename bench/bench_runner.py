@@ -4,7 +4,12 @@ Ring topology (undirected), robot 1 the leader (code 3), the others simple follo
 robots placed by thesis algorithm 2.4 on a circle large enough for the team, formation radius
 the same. Reports simulated seconds per wall second and the cost of one tick against N.
 
-    python bench/bench_runner.py [--duration 60] [--sizes 4 16 64 256] [--breakdown]
+    python bench/bench_runner.py [--duration 360] [--sizes 4 16 64 256] [--breakdown]
+
+Each figure is the best of three runs after a warm-up run. "fixed ms" is a whole run of one
+tick (run folder, metadata, log worker start and finish): part of every run, it is counted in
+"sim s / wall s" (a 360 s run, the length of the thesis's oscillator experiments) and left out
+of "ms per tick", which is the difference of two run lengths.
 
 --breakdown also reports the cost per tick of each stage of the loop (planner, observation,
 agents, world, log rows and writers), timed by wrapping each call (about 1 µs of overhead
@@ -56,6 +61,7 @@ def ring_experiment(n: int) -> Experiment:
 
 
 def measure(n: int, duration: float, logs: Path) -> tuple[float, float]:
+    """(simulated seconds per wall second, wall seconds per tick) of one whole run."""
     radius = max(1.0, n * 0.45 / (2 * math.pi))
     config = RunConfig(
         ring_experiment(n),
@@ -108,15 +114,24 @@ def breakdown(n: int, duration: float, logs: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--duration", type=float, default=360.0)
     parser.add_argument("--sizes", type=int, nargs="+", default=[4, 16, 64, 256])
     parser.add_argument("--breakdown", action="store_true", help="time each stage too")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as logs:
-        print(f"{'N':>5} {'sim s / wall s':>15} {'ms per tick':>12} {'µs per robot-tick':>18}")
+        print(
+            f"{'N':>5} {'sim s / wall s':>15} {'ms per tick':>12} {'µs per robot-tick':>18} "
+            f"{'fixed ms':>9}"
+        )
         for n in args.sizes:
-            speed, tick = measure(n, args.duration, Path(logs))
-            print(f"{n:5d} {speed:15.0f} {tick * 1e3:12.3f} {tick * 1e6 / n:18.1f}")
+            measure(n, 1.0, Path(logs))  # warm-up: imports, caches, the first worker
+            fixed = min(measure(n, Gains().T, Path(logs))[1] for _ in range(3))
+            speed = max(measure(n, args.duration, Path(logs))[0] for _ in range(3))
+            whole = args.duration / speed
+            tick = (whole - fixed) / (args.duration / Gains().T - 1)
+            print(
+                f"{n:5d} {speed:15.0f} {tick * 1e3:12.3f} {tick * 1e6 / n:18.1f} {fixed * 1e3:9.1f}"
+            )
             if args.breakdown:
                 breakdown(n, args.duration, Path(logs))
 
