@@ -43,7 +43,7 @@ from controllers.base import (
     as_index,
     wrap_angle,
 )
-from controllers.consensus import consensus_update, track_slots
+from controllers.consensus import Slots, consensus_update, track_slots
 from controllers.formation import circle_offsets
 
 VARIANT = {5: 1, 6: 1, 7: 1, 8: 2, 9: 2, 10: 3, 11: 3}
@@ -74,7 +74,7 @@ class _Plan:
     v3: Index | None
     l3: Index | None
     v3_robots: Index | None
-    offsets: np.ndarray | None
+    slots: Slots | None
     """Circle slots of the rows (formation mode only)."""
 
 
@@ -91,10 +91,9 @@ def _build_plan(rows: np.ndarray, inp: TickInput, formation: bool) -> _Plan:
         return as_index(rows[mask], inp.n) if mask.any() else None
 
     v1, v2, v3 = (variant == 1), (variant == 2), (variant == 3)
-    offsets = None
+    slots = None
     if formation:
-        offsets = circle_offsets(inp.codes != 0, inp.gains.formation_radius)[rows]
-        offsets.flags.writeable = False
+        slots = Slots.of(circle_offsets(inp.codes != 0, inp.gains.formation_radius)[rows])
     return _Plan(
         as_index(rows, inp.n),
         at(lead),
@@ -110,7 +109,7 @@ def _build_plan(rows: np.ndarray, inp: TickInput, formation: bool) -> _Plan:
         at(v3),
         at(v3 & lead),
         robots(v3),
-        offsets,
+        slots,
     )
 
 
@@ -366,6 +365,6 @@ def _turn_formation(
     if plan.v2 is not None:
         est = est_new[plan.v2]
         vc_new[plan.v2, 2] = np.where(np.isfinite(est), est, np.nan)
-    track_slots(inp, out, plan.index, vc_new, plan.offsets)
+    track_slots(inp, out, plan.index, vc_new, plan.slots)
     out.next.set_rows("vc_prev", plan.index, inp.prev["vc"][plan.index])
     out.next.set_rows("vc", plan.index, vc_new)

@@ -68,9 +68,19 @@ class VisibilityError(RuntimeError):
     """A controller tried to read data its robot is not allowed to see."""
 
 
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Angle(s) wrapped into (-pi, pi]."""
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+_PI = np.array(np.pi)
+_TWO_PI = np.array(2.0 * np.pi)
+"""π and 2π as 0-d arrays: a ufunc on a few elements takes about 0.3 µs with an array
+operand and about 0.45 µs with a Python float (converted every call)."""
+
+
+def wrap_angle(a: np.ndarray | float, out: np.ndarray | None = None) -> np.ndarray:
+    """Angle(s) wrapped into (-pi, pi]; into `out` when given (which may be `a` itself)."""
+    if out is None:
+        return _PI - np.mod(_PI - np.asarray(a, dtype=float), _TWO_PI)
+    np.subtract(_PI, a, out=out)
+    np.mod(out, _TWO_PI, out=out)
+    return np.subtract(_PI, out, out=out)
 
 
 Index = np.ndarray | slice
@@ -200,13 +210,33 @@ class Messages:
             self._take(name, np.empty_like(old))
         self._arrays[name][...] = value
 
-    def set_rows(self, name: str, rows: Index, values: np.ndarray) -> None:
+    def adopt(self, name: str, array: np.ndarray) -> None:
+        """`self[name] = array` without the copy: the caller hands `array` over and writes it
+        no more. A writable one (made for the field) is made read-only when these messages
+        are published; a read-only one (published already) stays shared, copied if indexed."""
+        if self._published:
+            raise ValueError("published messages are read-only")
+        old = self._arrays[name]
+        if array.shape != old.shape or array.dtype != old.dtype:
+            raise ValueError(f"field {name!r} takes {old.shape} {old.dtype}, not {array.shape}")
+        if array.flags.writeable:
+            if name in self._shared:
+                self._shared.discard(name)
+                self._own.append(name)
+        elif name not in self._shared:
+            self._shared.add(name)
+            self._own.remove(name)
+        self._arrays[name] = array
+
+    def set_rows(self, name: str, rows: Index, values: np.ndarray, adopt: bool = False) -> None:
         """`self[name][rows] = values`; for every row (EVERY) without first copying the
-        field's last values."""
-        if rows is EVERY:
-            self[name] = values
-        else:
+        field's last values, and with `adopt` not copying `values` either (see `adopt`)."""
+        if rows is not EVERY:
             self[name][rows] = values
+        elif adopt:
+            self.adopt(name, values)
+        else:
+            self[name] = values
 
     def _take(self, name: str, array: np.ndarray) -> None:
         self._shared.discard(name)
@@ -228,8 +258,9 @@ class Messages:
     def copy(self) -> Messages:
         """Next tick's messages, equal to these until written; publishes these."""
         self.publish()
-        copy = Messages(dict(self._arrays))
-        copy._shared, copy._own = set(self._arrays), []
+        copy = Messages.__new__(Messages)  # every field shared: no __init__ bookkeeping
+        copy._arrays, copy._shared, copy._own = dict(self._arrays), set(self._arrays), []
+        copy._published = False
         return copy
 
 
@@ -316,7 +347,8 @@ class TickInput:
     heading: Heading = field(init=False, repr=False, compare=False)
     """cos θ and sin θ of each robot's own heading: its hand point and its command use both."""
     hand: np.ndarray = field(init=False, repr=False, compare=False)
-    """Each robot's own hand point (N, 2), from its own pose (published by the runner)."""
+    """Each robot's own hand point (N, 2), from its own pose (published by the team: the
+    very array, read-only)."""
     _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -327,6 +359,7 @@ class TickInput:
         theta = self.pose[:, 2]
         self.heading = (np.cos(theta), np.sin(theta))
         self.hand = hand_point(self.pose, self.gains.hand_distance, self.heading)
+        self.hand.flags.writeable = False  # shared with the messages that publish it
 
     def with_gains(self, gains: Gains) -> TickInput:
         """This tick with other gains (a code's own γ, say), sharing what was computed once

@@ -16,6 +16,7 @@ own rate as feed-forward (§2.1.5). A follower with no informed neighbour yet st
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -110,7 +111,12 @@ def finite_index(*arrays: np.ndarray) -> Index:
 def ready_rows(n: int, rows: Index, *arrays: np.ndarray) -> tuple[Index, Index] | None:
     """(positions among `rows`, robot indices) of the rows finite in every one of `arrays`
     (one row per entry of `rows`), or None when none is."""
-    ready = finite_index(*arrays)
+    return rows_at(n, rows, finite_index(*arrays))
+
+
+def rows_at(n: int, rows: Index, ready: Index) -> tuple[Index, Index] | None:
+    """(`ready`, the robot indices of those positions among `rows`), or None when `ready` (a
+    mask or EVERY) selects none."""
     if ready is EVERY:
         return EVERY, rows
     if ready.any():
@@ -118,43 +124,69 @@ def ready_rows(n: int, rows: Index, *arrays: np.ndarray) -> tuple[Index, Index] 
     return None
 
 
+class Slots(NamedTuple):
+    """Formation slots δ of a family's rows, prepared with its plan rather than every tick:
+    the offsets and their quarter turns, and which rows have a slot (a finite offset)."""
+
+    delta: np.ndarray
+    """δ = (δx, δy), one row each."""
+    perp: np.ndarray
+    """J δ = (−δy, δx): R(θ) δ = cos θ δ + sin θ J δ, two whole-array products."""
+    ready: Index
+    """EVERY when every row has a slot, else the mask of those that do."""
+
+    @classmethod
+    def of(cls, offsets: np.ndarray) -> Slots:
+        """The slots of offsets (one row each, (x, y)), NaN rows for robots without one."""
+        delta = np.array(offsets, dtype=float)
+        perp = np.empty_like(delta)
+        perp[:, 0], perp[:, 1] = -delta[:, 1], delta[:, 0]
+        delta.flags.writeable = perp.flags.writeable = False
+        return cls(delta, perp, finite_index(delta))
+
+
+def _ready(vc_new: np.ndarray, slots: Slots) -> Index:
+    """Rows with both a finite new estimate and a slot (EVERY when all have)."""
+    if all_finite(vc_new):
+        return slots.ready
+    known = finite_rows(vc_new)
+    return known if slots.ready is EVERY else known & slots.ready
+
+
 def track_slots(
-    inp: TickInput, out: TickOutput, rows: Index, vc_new: np.ndarray, offsets: np.ndarray
+    inp: TickInput, out: TickOutput, rows: Index, vc_new: np.ndarray, slots: Slots
 ) -> None:
     """Drive the hand points of `rows` to their slots about their own VC estimate.
 
-    `rows`: robot indices, an index array or a slice (`as_index`); `vc_new`, `offsets`: one
-    row each. Written on 1-D columns: on a few robots that is the cheapest form.
+    `rows`: robot indices, an index array or a slice (`as_index`); `vc_new`: one row each.
+    On a few robots the cost is the number of numpy calls: whole (n, 2) arrays where one
+    call does the work of two on columns, 1-D columns elsewhere (cheaper than broadcasting).
     """
     g = inp.gains
-    found = ready_rows(inp.n, rows, vc_new, offsets)
+    found = rows_at(inp.n, rows, _ready(vc_new, slots))
     if found is None:
         return
     ready, r = found
-    new = vc_new[ready]
+    if ready is EVERY:
+        new, delta, perp = vc_new, slots.delta, slots.perp
+    else:
+        new, delta, perp = vc_new[ready], slots.delta[ready], slots.perp[ready]
     # Slot r = ξ_xy + R(ξ_θ) δ.
     theta = new[:, 2]
-    c, s = np.cos(theta), np.sin(theta)
-    dx, dy = offsets[ready, 0], offsets[ready, 1]
-    rx = c * dx - s * dy
-    ry = s * dx + c * dy
-    target = np.empty((len(rx), 2))
-    target[:, 0] = rx
-    target[:, 1] = ry
-    target += new[:, :2]
+    turned = np.cos(theta)[:, None] * delta + np.sin(theta)[:, None] * perp
+    target = turned + new[:, :2]
     # Feed-forward ṙ = Δξ_xy/T + (Δξ_θ/T) J R δ, from the estimate's change over the last
     # tick (none on its first tick).
     rate = new - inp.prev["vc"][r]
-    rate[:, 2] = wrap_angle(rate[:, 2])
-    rate /= g.T
+    wrap_angle(rate[:, 2], out=rate[:, 2])
+    rate = rate / g.T
     own_every, own_ok = inp.own_known("vc")
     if not own_every:
         rate[~own_ok[r]] = 0.0
     turn = rate[:, 2]
-    error = inp.hand[r] - target
-    error *= g.k_track
-    ux = rate[:, 0] - turn * ry - error[:, 0]
-    uy = rate[:, 1] + turn * rx - error[:, 1]
+    error = (inp.hand[r] - target) * g.k_track
+    ux = rate[:, 0] - turn * turned[:, 1] - error[:, 0]
+    uy = rate[:, 1] + turn * turned[:, 0] - error[:, 1]
     c, s = inp.heading
     out.v[r], out.omega[r] = hand_command(
         c[r], s[r], ux, uy, g.hand_distance, g.max_speed, g.max_rot_speed
@@ -170,7 +202,7 @@ class _Plan:
     """The family's rows (a slice when contiguous, EVERY when all robots)."""
     groups: tuple[tuple[int, Index, Index], ...]
     """(code, positions among the rows, robots) of each code present."""
-    offsets: np.ndarray
+    slots: Slots
     """Circle slot of each row."""
     complete: bool
     """Every row has a code of the family (always so when the runner calls)."""
@@ -196,11 +228,10 @@ class ConsensusFamily(ControllerFamily):
                 if pos.size:
                     groups.append((code, as_index(pos, len(rows)), as_index(rows[pos], inp.n)))
             offsets = circle_offsets(inp.codes != 0, inp.gains.formation_radius)[rows]
-            offsets.flags.writeable = False
             complete = bool(np.isin(codes, (1, 2, 3)).all())
             self._plan_key = key
             index = as_index(rows, inp.n)
-            self._plan_value = _Plan(index, tuple(groups), offsets, complete)
+            self._plan_value = _Plan(index, tuple(groups), Slots.of(offsets), complete)
         return self._plan_value
 
     def step(self, rows: np.ndarray, inp: TickInput, out: TickOutput) -> None:
@@ -214,6 +245,6 @@ class ConsensusFamily(ControllerFamily):
             else:
                 beta = None if code == 1 else float(inp.gains.extra.get("beta", 1.0))
                 vc_new[pos] = consensus_update(inp, robots, beta)
-        track_slots(inp, out, plan.index, vc_new, plan.offsets)
-        out.next.set_rows("vc_prev", plan.index, inp.prev["vc"][plan.index])
-        out.next.set_rows("vc", plan.index, vc_new)
+        track_slots(inp, out, plan.index, vc_new, plan.slots)
+        out.next.set_rows("vc_prev", plan.index, inp.prev["vc"][plan.index], adopt=True)
+        out.next.set_rows("vc", plan.index, vc_new, adopt=True)

@@ -92,7 +92,7 @@ class Team:
         )
         out = TickOutput.idle(self.n, prev)
         out.next["pose"] = pose
-        out.next["hand"] = inp.hand
+        out.next.adopt("hand", inp.hand)
         out.next["velocity"] = velocity
         for family, rows in self._family_rows(codes):
             family.step(rows, inp, out)

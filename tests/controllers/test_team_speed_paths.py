@@ -21,7 +21,7 @@ from controllers.base import (
     as_index,
     wrap_angle,
 )
-from controllers.consensus import ConsensusFamily, consensus_update, track_slots
+from controllers.consensus import ConsensusFamily, Slots, consensus_update, track_slots
 from controllers.formation import circle_offsets
 from controllers.handpoint import hand_point
 from controllers.registry import build_families, message_fields
@@ -160,7 +160,7 @@ def test_track_slots_same_for_a_slice_an_index_array_and_missing_estimates():
     rng = np.random.default_rng(3)
     n = 6
     inp = tick_input(rng, n, random_graph(rng, n, 0.5), missing=0.0)
-    offsets = circle_offsets(np.ones(n, bool), 1.0)
+    offsets = Slots.of(circle_offsets(np.ones(n, bool), 1.0))
     vc_new = inp.prev["vc"] + rng.normal(scale=0.01, size=(n, 3))
     outs = []
     for rows in (EVERY, np.arange(n), slice(0, n)):
@@ -180,6 +180,16 @@ def test_track_slots_same_for_a_slice_an_index_array_and_missing_estimates():
     assert (out.v[[1, 4]] == 0).all() and np.isnan(out.target[[1, 4]]).all()
     np.testing.assert_array_equal(out.v[keep], outs[0].v[keep])
     np.testing.assert_array_equal(out.target[keep], outs[0].target[keep])
+    # Robots without a slot (a NaN offset) stay idle too, alone or beside missing estimates.
+    holes = circle_offsets(np.ones(n, bool), 1.0)
+    holes[[0, 4]] = np.nan
+    for vc, idle in ((vc_new, [0, 4]), (gap, [0, 1, 4])):
+        out = TickOutput.idle(n, inp.prev)
+        track_slots(inp, out, EVERY, vc, Slots.of(holes))
+        rest = np.setdiff1d(np.arange(n), idle)
+        assert (out.v[idle] == 0).all() and np.isnan(out.target[idle]).all()
+        np.testing.assert_array_equal(out.v[rest], outs[0].v[rest])
+        np.testing.assert_array_equal(out.target[rest], outs[0].target[rest])
 
 
 def test_consensus_family_same_with_a_disconnected_robot_between():
