@@ -299,6 +299,11 @@ class Topology:
         self.edges = (coo.row.astype(np.intp), coo.col.astype(np.intp))
         """(i, j) index arrays of every delivered message j → i."""
         self.degree = np.bincount(self.edges[0], minlength=self.n).astype(float)
+        self.everyone_hears = bool((self.degree > 0).all())
+        """Every robot receives from at least one robot."""
+        self.everyone = np.ones(self.n, dtype=bool)
+        """Every robot, as a mask (read-only)."""
+        self.everyone.flags.writeable = False
         self.operator = self.A.toarray() if self.n <= DENSE_LIMIT else self.A
         """A as the fastest operator for products: dense for small teams, sparse beyond."""
 
@@ -415,7 +420,7 @@ class TickInput:
         k = flat.shape[1]
         ok = np.isfinite(flat)
         every = all_true(ok)
-        finite = np.ones(n, dtype=bool) if every else ok.all(axis=1)
+        finite = self.topology.everyone if every else ok.all(axis=1)
         # One product for the sums and the count: the values beside a column of flags.
         both = np.empty((n, k + 1))
         if every:

@@ -77,19 +77,22 @@ def consensus_update(inp: TickInput, rows: Index, beta: float | None) -> np.ndar
     own_every, own_ok = inp.own_known("vc")
     heard = inp.heard("vc")
     total, count = heard.total[rows], heard.count[rows]
-    informed = count > 0
-    update = where_all(informed if own_every else informed & own_ok[rows])
+    if own_every and heard.all_finite and inp.topology.everyone_hears:
+        update = EVERY  # every estimate known, every robot hears one: nothing to mask
+    else:
+        informed = count > 0
+        update = where_all(informed if own_every else informed & own_ok[rows])
     # Every row at once; rows with no update (uninformed, or no estimate yet) are replaced
     # below. Σ_j a_ij (ξ_j ⊖ ξ_i) = Σ_j a_ij ξ_j − η_i ξ_i, the angle part wrapped per pair;
     # uninformed neighbours (NaN estimates) contribute nothing: they are not counted.
+    # (New arrays rather than in-place operators: on a few rows those cost more.)
     eta = (count if update is EVERY else np.maximum(count, 1.0))[:, None]
     step = total - eta * own
     step[:, 2] = _angle_sum(inp)[rows]
-    step *= g.T * g.gamma
+    step = step * (g.T * g.gamma)
     if beta is not None:
-        step += beta * _change_sum(inp)[rows]
-    step /= eta
-    step += own
+        step = step + beta * _change_sum(inp)[rows]
+    step = step / eta + own
     if update is EVERY:
         return step
     new = own.copy()
