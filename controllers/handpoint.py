@@ -4,14 +4,17 @@ The hand point h = (x + L cos θ, y + L sin θ) of a differential-drive robot mo
 integrator under  v = cos θ·u_x + sin θ·u_y,  ω = (−sin θ·u_x + cos θ·u_y)/L.
 
 These run every tick on arrays of a few robots, where each numpy call costs a fraction of a
-microsecond whatever the size, and more for broadcasting or strided 2-D operands: they work
-on 1-D columns and fill preallocated arrays (not `np.column_stack`), and callers that hold
-cos θ, sin θ already pass them.
+microsecond whatever the size, and more for broadcasting or strided 2-D operands, Python
+float operands and in-place operators: they work on 1-D columns and fill preallocated
+arrays (not `np.column_stack`), and callers that hold cos θ, sin θ already pass them.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+_ONE = np.array(1.0)
+"""1 as a 0-d array: a ufunc on a few elements costs less with it than with a Python float."""
 
 Heading = tuple[np.ndarray, np.ndarray]
 """cos θ and sin θ of a set of headings."""
@@ -23,9 +26,7 @@ def hand_point(pose: np.ndarray, distance: float, heading: Heading | None = None
     h = np.empty((len(c), 2))
     h[:, 0] = c
     h[:, 1] = s
-    h *= distance
-    h += pose[:, :2]
-    return h
+    return h * distance + pose[:, :2]
 
 
 def unicycle_command(
@@ -58,10 +59,8 @@ def hand_command(
     v = c * ux + s * uy
     omega = (c * uy - s * ux) / distance
     excess = np.maximum(np.abs(v) / max_speed, np.abs(omega) / max_rot)
-    scale = 1.0 / np.maximum(excess, 1.0)
-    v *= scale
-    omega *= scale
-    return v, omega
+    scale = _ONE / np.maximum(excess, _ONE)
+    return v * scale, omega * scale
 
 
 def rotate(offsets: np.ndarray, theta: np.ndarray) -> np.ndarray:
