@@ -516,6 +516,22 @@ class TickOutput:
     """Formation target of each robot's hand point (x, y), NaN where none."""
     next: Messages
 
+    def drive(
+        self, rows: Index, command: tuple[np.ndarray, np.ndarray], target: np.ndarray | None = None
+    ) -> None:
+        """Write the commands (v, ω) of `rows` and, when given, their targets. For every
+        row (EVERY) the arrays become this output's as they are, without a copy: the caller
+        hands them over (made for this, not written after)."""
+        v, omega = command
+        if rows is EVERY:
+            self.v, self.omega = v, omega
+            if target is not None:
+                self.target = target
+            return
+        self.v[rows], self.omega[rows] = v, omega
+        if target is not None:
+            self.target[rows] = target
+
     @classmethod
     def idle(cls, n: int, prev: Messages) -> TickOutput:
         """Every robot idle, next messages equal to `prev` (which this publishes)."""

@@ -191,10 +191,8 @@ def track_slots(
     ux = rate[:, 0] - turn * turned[:, 1] - error[:, 0]
     uy = rate[:, 1] + turn * turned[:, 0] - error[:, 1]
     c, s = inp.heading
-    out.v[r], out.omega[r] = hand_command(
-        c[r], s[r], ux, uy, g.hand_distance, g.max_speed, g.max_rot_speed
-    )
-    out.target[r] = target
+    command = hand_command(c[r], s[r], ux, uy, g.hand_distance, g.max_speed, g.max_rot_speed)
+    out.drive(r, command, target)
 
 
 @dataclass(frozen=True)

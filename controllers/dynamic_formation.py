@@ -249,8 +249,8 @@ def _track(
         ff[jump] = 0.0
     u = ff - g.k_track * (inp.hand[rr] - target)
     c, s = inp.heading
-    out.v[rr], out.omega[rr] = hand_command(
+    command = hand_command(
         c[rr], s[rr], u[:, 0], u[:, 1], g.hand_distance, g.max_speed, g.max_rot_speed
     )
-    out.target[rr] = target
+    out.drive(rr, command, target)
     out.next.set_rows("slot", rr, target)

@@ -282,10 +282,10 @@ def _oscillate(
 
     u = (xi_new - xi) / g.T - g.k_track * (hand - xi)
     cos, sin = inp.heading
-    out.v[r], out.omega[r] = hand_command(
+    command = hand_command(
         cos[r], sin[r], u[:, 0], u[:, 1], g.hand_distance, g.max_speed, g.max_rot_speed
     )
-    out.target[r] = xi_new if delta is None else xi_new + delta
+    out.drive(r, command, xi_new if delta is None else xi_new + delta)
     out.next.set_rows("xi", r, xi_new)
     out.next.set_rows("zeta", r, zeta_new)
 
