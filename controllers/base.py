@@ -299,13 +299,20 @@ class Topology:
         self.edges = (coo.row.astype(np.intp), coo.col.astype(np.intp))
         """(i, j) index arrays of every delivered message j → i."""
         self.degree = np.bincount(self.edges[0], minlength=self.n).astype(float)
-        self.everyone_hears = bool((self.degree > 0).all())
-        """Every robot receives from at least one robot."""
-        self.everyone = np.ones(self.n, dtype=bool)
-        """Every robot, as a mask (read-only)."""
-        self.everyone.flags.writeable = False
         self.operator = self.A.toarray() if self.n <= DENSE_LIMIT else self.A
         """A as the fastest operator for products: dense for small teams, sparse beyond."""
+
+    @cached_property
+    def everyone_hears(self) -> bool:
+        """Every robot receives from at least one robot."""
+        return bool((self.degree > 0).all())
+
+    @cached_property
+    def everyone(self) -> np.ndarray:
+        """Every robot, as a mask (read-only: shared by whoever asks)."""
+        mask = np.ones(self.n, dtype=bool)
+        mask.flags.writeable = False
+        return mask
 
     @cached_property
     def neighbour_slots(self) -> tuple[tuple[Index, np.ndarray], ...]:
