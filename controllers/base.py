@@ -423,7 +423,7 @@ class TickInput:
         robots whose every component is finite, and what each robot heard of them, in one
         product. Not cached (wrap it in `once` to share it)."""
         n = len(values)
-        flat = values.reshape(n, -1)
+        flat = values if values.ndim == 2 else values.reshape(n, -1)
         k = flat.shape[1]
         ok = np.isfinite(flat)
         every = all_true(ok)
@@ -437,7 +437,8 @@ class TickInput:
             both[:, :k] = np.where(finite[:, None], flat, 0.0)
             both[:, k] = finite
         both = self.topology.operator.dot(both)
-        return Heard(every, finite, both[:, :k].reshape(values.shape), both[:, k])
+        total = both[:, :k] if flat is values else both[:, :k].reshape(values.shape)
+        return Heard(every, finite, total, both[:, k])
 
     @property
     def n(self) -> int:
