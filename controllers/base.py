@@ -174,6 +174,9 @@ class Messages:
     indexed, which every write does (`msg[name][rows] = x`, `msg[name] = x`). So a copy reads
     as last tick's messages wherever it was not written, as a full copy would.
 
+    A write of a whole field can also hand it an array without a copy (`adopt`): one made
+    for the field, or one published already (then shared like the others).
+
     Published messages are read-only (`publish()`): what a robot sent cannot change under
     the robots that read it, and a write to last tick's messages fails instead of leaking
     into this tick's shared arrays.

@@ -97,6 +97,39 @@ def test_messages_are_copy_on_write_and_published_read_only():
     np.testing.assert_array_equal(c["b"], [0.0, 1.0, 2.0])
 
 
+def test_adopted_fields_are_not_copied_and_published_read_only():
+    m = Messages.allocate(3, {"a": COMMON_FIELDS["vc"], "b": COMMON_FIELDS["team"]})
+    c = m.copy()
+    mine = np.ones((3, 3))
+    c.adopt("a", mine)  # made for the field: taken as it is
+    assert c["a"] is mine
+    c.adopt("b", m["b"])  # published already: shared, copied when indexed
+    assert c._arrays["b"] is m._arrays["b"]
+    assert not np.shares_memory(c["b"], m._arrays["b"])
+    with pytest.raises(ValueError, match="takes"):
+        c.adopt("a", np.ones((3, 2)))
+    c.publish()
+    assert not mine.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        c.adopt("a", np.zeros((3, 3)))
+    d = c.copy()
+    d.set_rows("a", EVERY, mine, adopt=True)  # read-only now: shared, not copied
+    assert d._arrays["a"] is mine and not np.shares_memory(d["a"], mine)
+
+
+def test_drive_takes_every_row_as_given_and_writes_other_rows():
+    prev = Messages.allocate(3, dict(COMMON_FIELDS))
+    out = TickOutput.idle(3, prev)
+    v, omega, target = np.ones(3), np.full(3, 2.0), np.zeros((3, 2))
+    out.drive(EVERY, (v, omega), target)
+    assert out.v is v and out.omega is omega and out.target is target
+    out = TickOutput.idle(3, prev)
+    out.drive(np.array([2]), (v[:1], omega[:1]))
+    np.testing.assert_array_equal(out.v, [0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(out.omega, [0.0, 0.0, 2.0])
+    assert np.isnan(out.target).all()
+
+
 def test_team_publishes_its_messages_and_keeps_the_unwritten_fields():
     n = 4
     team = Team(n, Gains())
