@@ -366,5 +366,5 @@ def _turn_formation(
         est = est_new[plan.v2]
         vc_new[plan.v2, 2] = np.where(np.isfinite(est), est, np.nan)
     track_slots(inp, out, plan.index, vc_new, plan.slots)
-    out.next.set_rows("vc_prev", plan.index, inp.prev["vc"][plan.index])
-    out.next.set_rows("vc", plan.index, vc_new)
+    out.next.set_rows("vc_prev", plan.index, inp.prev["vc"][plan.index], adopt=True)
+    out.next.set_rows("vc", plan.index, vc_new, adopt=True)

@@ -158,10 +158,11 @@ class DynamicFormationFamily(ControllerFamily):
         plan = self._plans.get(key, lambda: _build_plan(rows, inp))
         rank, count = _existence(inp, out, rows, plan.index)
         vc_new, shape_new = _coordination(inp, plan, len(rows))
-        out.next.set_rows("vc_prev", plan.index, inp.prev["vc"][plan.index])
-        out.next.set_rows("vc", plan.index, vc_new)
-        out.next.set_rows("shape_prev", plan.index, inp.prev["shape"][plan.index])
-        out.next.set_rows("shape", plan.index, shape_new)
+        # Last tick's (published) and this tick's (made here, only read below): no copies.
+        out.next.set_rows("vc_prev", plan.index, inp.prev["vc"][plan.index], adopt=True)
+        out.next.set_rows("vc", plan.index, vc_new, adopt=True)
+        out.next.set_rows("shape_prev", plan.index, inp.prev["shape"][plan.index], adopt=True)
+        out.next.set_rows("shape", plan.index, shape_new, adopt=True)
         _track(inp, out, plan.index, vc_new, _slot_offsets(shape_new, rank, count))
 
 
