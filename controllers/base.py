@@ -20,7 +20,7 @@ import copy
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Generic, NamedTuple, TypeVar
 
 import numpy as np
@@ -118,6 +118,15 @@ def all_finite(values: np.ndarray) -> bool:
 def where_all(mask: np.ndarray) -> Index:
     """`mask` as an index: EVERY when it selects every row (the usual case, a view)."""
     return EVERY if all_true(mask) else mask
+
+
+@lru_cache(maxsize=64)
+def every_row(n: int) -> np.ndarray:
+    """An all-true mask of `n` rows, read-only: one array shared by every tick that needs it
+    (a tick may build its topology afresh, as with a lossy bus)."""
+    mask = np.ones(n, dtype=bool)
+    mask.flags.writeable = False
+    return mask
 
 
 def finite_rows(values: np.ndarray) -> np.ndarray:
@@ -311,13 +320,6 @@ class Topology:
         return bool((self.degree > 0).all())
 
     @cached_property
-    def everyone(self) -> np.ndarray:
-        """Every robot, as a mask (read-only: shared by whoever asks)."""
-        mask = np.ones(self.n, dtype=bool)
-        mask.flags.writeable = False
-        return mask
-
-    @cached_property
     def neighbour_slots(self) -> tuple[tuple[Index, np.ndarray], ...]:
         """For k = 0, 1, … up to the largest degree: (the robots that hear more than k
         robots, EVERY when all do; the k-th robot each of them hears). For reductions over
@@ -430,7 +432,7 @@ class TickInput:
         k = flat.shape[1]
         ok = np.isfinite(flat)
         every = all_true(ok)
-        finite = self.topology.everyone if every else ok.all(axis=1)
+        finite = every_row(n) if every else ok.all(axis=1)
         # One product for the sums and the count: the values beside a column of flags.
         both = np.empty((n, k + 1))
         if every:

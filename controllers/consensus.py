@@ -85,14 +85,14 @@ def consensus_update(inp: TickInput, rows: Index, beta: float | None) -> np.ndar
     # Every row at once; rows with no update (uninformed, or no estimate yet) are replaced
     # below. Σ_j a_ij (ξ_j ⊖ ξ_i) = Σ_j a_ij ξ_j − η_i ξ_i, the angle part wrapped per pair;
     # uninformed neighbours (NaN estimates) contribute nothing: they are not counted.
-    # (New arrays rather than in-place operators: on a few rows those cost more.)
     eta = (count if update is EVERY else np.maximum(count, 1.0))[:, None]
     step = total - eta * own
     step[:, 2] = _angle_sum(inp)[rows]
-    step = step * (g.T * g.gamma)
+    step *= g.T * g.gamma
     if beta is not None:
-        step = step + beta * _change_sum(inp)[rows]
-    step = step / eta + own
+        step += beta * _change_sum(inp)[rows]
+    step /= eta
+    step += own
     if update is EVERY:
         return step
     new = own.copy()
@@ -176,18 +176,20 @@ def track_slots(
         new, delta, perp = vc_new[ready], slots.delta[ready], slots.perp[ready]
     # Slot r = ξ_xy + R(ξ_θ) δ.
     theta = new[:, 2]
-    turned = np.cos(theta)[:, None] * delta + np.sin(theta)[:, None] * perp
+    turned = np.cos(theta)[:, None] * delta
+    turned += np.sin(theta)[:, None] * perp
     target = turned + new[:, :2]
     # Feed-forward ṙ = Δξ_xy/T + (Δξ_θ/T) J R δ, from the estimate's change over the last
     # tick (none on its first tick).
     rate = new - inp.prev["vc"][r]
     wrap_angle(rate[:, 2], out=rate[:, 2])
-    rate = rate / g.T
+    rate /= g.T
     own_every, own_ok = inp.own_known("vc")
     if not own_every:
         rate[~own_ok[r]] = 0.0
     turn = rate[:, 2]
-    error = (inp.hand[r] - target) * g.k_track
+    error = inp.hand[r] - target
+    error *= g.k_track
     ux = rate[:, 0] - turn * turned[:, 1] - error[:, 0]
     uy = rate[:, 1] + turn * turned[:, 0] - error[:, 1]
     c, s = inp.heading

@@ -4,8 +4,8 @@ The hand point h = (x + L cos θ, y + L sin θ) of a differential-drive robot mo
 integrator under  v = cos θ·u_x + sin θ·u_y,  ω = (−sin θ·u_x + cos θ·u_y)/L.
 
 These run every tick on arrays of a few robots, where each numpy call costs a fraction of a
-microsecond whatever the size, and more for broadcasting or strided 2-D operands, Python
-float operands and in-place operators: they work on 1-D columns and fill preallocated
+microsecond whatever the size, and more for broadcasting or strided 2-D operands or a Python
+float operand (a 0-d array is cheaper): they work on 1-D columns and fill preallocated
 arrays (not `np.column_stack`), and callers that hold cos θ, sin θ already pass them.
 """
 
@@ -26,7 +26,9 @@ def hand_point(pose: np.ndarray, distance: float, heading: Heading | None = None
     h = np.empty((len(c), 2))
     h[:, 0] = c
     h[:, 1] = s
-    return h * distance + pose[:, :2]
+    h *= distance
+    h += pose[:, :2]
+    return h
 
 
 def unicycle_command(
@@ -60,7 +62,9 @@ def hand_command(
     omega = (c * uy - s * ux) / distance
     excess = np.maximum(np.abs(v) / max_speed, np.abs(omega) / max_rot)
     scale = _ONE / np.maximum(excess, _ONE)
-    return v * scale, omega * scale
+    v *= scale
+    omega *= scale
+    return v, omega
 
 
 def rotate(offsets: np.ndarray, theta: np.ndarray) -> np.ndarray:
