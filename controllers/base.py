@@ -20,7 +20,7 @@ import copy
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Generic, NamedTuple, TypeVar
 
 import numpy as np
@@ -68,9 +68,19 @@ class VisibilityError(RuntimeError):
     """A controller tried to read data its robot is not allowed to see."""
 
 
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Angle(s) wrapped into (-pi, pi]."""
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+_PI = np.array(np.pi)
+_TWO_PI = np.array(2.0 * np.pi)
+"""π and 2π as 0-d arrays: a ufunc on a few elements takes about 0.3 µs with an array
+operand and about 0.45 µs with a Python float (converted every call)."""
+
+
+def wrap_angle(a: np.ndarray | float, out: np.ndarray | None = None) -> np.ndarray:
+    """Angle(s) wrapped into (-pi, pi]; into `out` when given (which may be `a` itself)."""
+    if out is None:
+        return _PI - np.mod(_PI - np.asarray(a, dtype=float), _TWO_PI)
+    np.subtract(_PI, a, out=out)
+    np.mod(out, _TWO_PI, out=out)
+    return np.subtract(_PI, out, out=out)
 
 
 Index = np.ndarray | slice
@@ -108,6 +118,15 @@ def all_finite(values: np.ndarray) -> bool:
 def where_all(mask: np.ndarray) -> Index:
     """`mask` as an index: EVERY when it selects every row (the usual case, a view)."""
     return EVERY if all_true(mask) else mask
+
+
+@lru_cache(maxsize=64)
+def every_row(n: int) -> np.ndarray:
+    """An all-true mask of `n` rows, read-only: one array shared by every tick that needs it
+    (a tick may build its topology afresh, as with a lossy bus)."""
+    mask = np.ones(n, dtype=bool)
+    mask.flags.writeable = False
+    return mask
 
 
 def finite_rows(values: np.ndarray) -> np.ndarray:
@@ -164,6 +183,9 @@ class Messages:
     indexed, which every write does (`msg[name][rows] = x`, `msg[name] = x`). So a copy reads
     as last tick's messages wherever it was not written, as a full copy would.
 
+    A write of a whole field can also hand it an array without a copy (`adopt`): one made
+    for the field, or one published already (then shared like the others).
+
     Published messages are read-only (`publish()`): what a robot sent cannot change under
     the robots that read it, and a write to last tick's messages fails instead of leaking
     into this tick's shared arrays.
@@ -200,13 +222,33 @@ class Messages:
             self._take(name, np.empty_like(old))
         self._arrays[name][...] = value
 
-    def set_rows(self, name: str, rows: Index, values: np.ndarray) -> None:
+    def adopt(self, name: str, array: np.ndarray) -> None:
+        """`self[name] = array` without the copy: the caller hands `array` over and writes it
+        no more. A writable one (made for the field) is made read-only when these messages
+        are published; a read-only one (published already) stays shared, copied if indexed."""
+        if self._published:
+            raise ValueError("published messages are read-only")
+        old = self._arrays[name]
+        if array.shape != old.shape or array.dtype != old.dtype:
+            raise ValueError(f"field {name!r} takes {old.shape} {old.dtype}, not {array.shape}")
+        if array.flags.writeable:
+            if name in self._shared:
+                self._shared.discard(name)
+                self._own.append(name)
+        elif name not in self._shared:
+            self._shared.add(name)
+            self._own.remove(name)
+        self._arrays[name] = array
+
+    def set_rows(self, name: str, rows: Index, values: np.ndarray, adopt: bool = False) -> None:
         """`self[name][rows] = values`; for every row (EVERY) without first copying the
-        field's last values."""
-        if rows is EVERY:
-            self[name] = values
-        else:
+        field's last values, and with `adopt` not copying `values` either (see `adopt`)."""
+        if rows is not EVERY:
             self[name][rows] = values
+        elif adopt:
+            self.adopt(name, values)
+        else:
+            self[name] = values
 
     def _take(self, name: str, array: np.ndarray) -> None:
         self._shared.discard(name)
@@ -228,8 +270,9 @@ class Messages:
     def copy(self) -> Messages:
         """Next tick's messages, equal to these until written; publishes these."""
         self.publish()
-        copy = Messages(dict(self._arrays))
-        copy._shared, copy._own = set(self._arrays), []
+        copy = Messages.__new__(Messages)  # every field shared: no __init__ bookkeeping
+        copy._arrays, copy._shared, copy._own = dict(self._arrays), set(self._arrays), []
+        copy._published = False
         return copy
 
 
@@ -270,6 +313,11 @@ class Topology:
         self.degree = np.bincount(self.edges[0], minlength=self.n).astype(float)
         self.operator = self.A.toarray() if self.n <= DENSE_LIMIT else self.A
         """A as the fastest operator for products: dense for small teams, sparse beyond."""
+
+    @cached_property
+    def everyone_hears(self) -> bool:
+        """Every robot receives from at least one robot."""
+        return bool((self.degree > 0).all())
 
     @cached_property
     def neighbour_slots(self) -> tuple[tuple[Index, np.ndarray], ...]:
@@ -316,7 +364,8 @@ class TickInput:
     heading: Heading = field(init=False, repr=False, compare=False)
     """cos θ and sin θ of each robot's own heading: its hand point and its command use both."""
     hand: np.ndarray = field(init=False, repr=False, compare=False)
-    """Each robot's own hand point (N, 2), from its own pose (published by the runner)."""
+    """Each robot's own hand point (N, 2), from its own pose (published by the team: the
+    very array, read-only)."""
     _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -327,6 +376,7 @@ class TickInput:
         theta = self.pose[:, 2]
         self.heading = (np.cos(theta), np.sin(theta))
         self.hand = hand_point(self.pose, self.gains.hand_distance, self.heading)
+        self.hand.flags.writeable = False  # shared with the messages that publish it
 
     def with_gains(self, gains: Gains) -> TickInput:
         """This tick with other gains (a code's own γ, say), sharing what was computed once
@@ -378,11 +428,11 @@ class TickInput:
         robots whose every component is finite, and what each robot heard of them, in one
         product. Not cached (wrap it in `once` to share it)."""
         n = len(values)
-        flat = values.reshape(n, -1)
+        flat = values if values.ndim == 2 else values.reshape(n, -1)
         k = flat.shape[1]
         ok = np.isfinite(flat)
         every = all_true(ok)
-        finite = np.ones(n, dtype=bool) if every else ok.all(axis=1)
+        finite = every_row(n) if every else ok.all(axis=1)
         # One product for the sums and the count: the values beside a column of flags.
         both = np.empty((n, k + 1))
         if every:
@@ -392,7 +442,8 @@ class TickInput:
             both[:, :k] = np.where(finite[:, None], flat, 0.0)
             both[:, k] = finite
         both = self.topology.operator.dot(both)
-        return Heard(every, finite, both[:, :k].reshape(values.shape), both[:, k])
+        total = both[:, :k] if flat is values else both[:, :k].reshape(values.shape)
+        return Heard(every, finite, total, both[:, k])
 
     @property
     def n(self) -> int:
@@ -477,6 +528,22 @@ class TickOutput:
     target: np.ndarray
     """Formation target of each robot's hand point (x, y), NaN where none."""
     next: Messages
+
+    def drive(
+        self, rows: Index, command: tuple[np.ndarray, np.ndarray], target: np.ndarray | None = None
+    ) -> None:
+        """Write the commands (v, ω) of `rows` and, when given, their targets. For every
+        row (EVERY) the arrays become this output's as they are, without a copy: the caller
+        hands them over (made for this, not written after)."""
+        v, omega = command
+        if rows is EVERY:
+            self.v, self.omega = v, omega
+            if target is not None:
+                self.target = target
+            return
+        self.v[rows], self.omega[rows] = v, omega
+        if target is not None:
+            self.target[rows] = target
 
     @classmethod
     def idle(cls, n: int, prev: Messages) -> TickOutput:
