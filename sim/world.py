@@ -158,11 +158,30 @@ PAIRWISE_LIMIT = 48
 
 
 _SQRT2 = math.sqrt(2.0)
+#: Operands of the per-tick arithmetic as 0-d arrays: NumPy converts a Python number to an
+#: array on every call (~0.3 µs, as much as the operation itself on a few robots); the
+#: values, and so every result, are the same.
+_ZERO = np.array(0.0)
+_HALF = np.array(0.5)
+_I = np.array(1j)
+#: State columns (angle, x, y, ...) that make a pose (x, y, theta).
+_POSE_COLUMNS = np.array([1, 2, 0])
 
 
 def _complex_columns(rows: np.ndarray, first: int) -> np.ndarray:
     """Columns first, first + 1 of a C-ordered float array as one complex column (a view)."""
     return rows[:, first : first + 2].view(np.complex128)[:, 0]
+
+
+class _Rows:
+    """Column views of the robots' rows (the first n) of a (rows, 6) state array, made once
+    so that a free-flight tick does not slice them again."""
+
+    def __init__(self, state: np.ndarray, n: int):
+        rows = state[:n]
+        self.pose = rows[:, :3]  # angle, x, y
+        self.theta, self.omega = rows[:, 0], rows[:, 5]
+        self.xy, self.vxy = _complex_columns(rows, 1), _complex_columns(rows, 3)
 
 
 def _smallest_distance(points: np.ndarray) -> float:
@@ -198,6 +217,7 @@ class World:
         if config.physics_rate <= 0:
             raise ValueError("physics_rate must be > 0")
         self._dt = 1.0 / config.physics_rate
+        self._dt_a = np.array(self._dt)  # the same as a 0-d array (see _ZERO)
         self._steps = 0
         self._rng = np.random.default_rng(config.seed)
         self._noise_free = not config.odometry_noise > 0.0
@@ -223,6 +243,7 @@ class World:
         self._setpoint = z2.copy()
         self._cur = z2.copy()  # drive (v, ω) after limits
         self._maxes = z2.copy()
+        self._negmax = z2.copy()  # -self._maxes, the lower clamp of a setpoint
         self._acc = z2.copy()
         self._dec = z2.copy()
         self._vel = z2.copy()  # measured (v, ω)
@@ -235,7 +256,8 @@ class World:
         self._K = np.zeros((0, 3))
         self._setarr = np.zeros((0, 3))
         self._batch: _Batch | None = None
-        self._S: np.ndarray | None = None  # last read, valid until bodies are touched
+        self._rows: _Rows | None = None  # views of the robots' rows of self._batch.state
+        self._S: np.ndarray | None = None  # see _state
         self._times: dict[int, np.ndarray] = {}
         self._reach_max = 0.0  # largest bounding radius of a robot's collision shape (m)
         self._vmax = 0.0  # fastest drive speed of any robot's model (m/s)
@@ -303,6 +325,7 @@ class World:
         self._setpoint = row(self._setpoint, (0.0, 0.0))
         self._cur = row(self._cur, (0.0, 0.0))
         self._maxes = row(self._maxes, (model.max_speed, model.max_rot_speed))
+        self._negmax = -self._maxes
         self._acc = row(self._acc, (model.accel, model.rot_accel))
         self._dec = row(self._dec, (model.decel, model.rot_decel))
         self._vel = row(self._vel, (0.0, 0.0))
@@ -332,6 +355,7 @@ class World:
             raise RuntimeError("pymunk body iteration order differs from robot order")
         self._setarr = np.zeros((len(ids), 3))
         self._batch = _Batch(self._space, len(ids), self._setarr)
+        self._rows = _Rows(self._batch.state, n)
         self._S = None
         self._gaps, self._retry = None, 0
 
@@ -407,6 +431,7 @@ class World:
             if what in ("accel", "decel", "rot_accel", "rot_decel") and value == 0.0:
                 raise ValueError(f"{what} must be > 0")
             arr[index, col] = min(value, top)
+        self._negmax = -self._maxes
 
     def limits(self, index: int) -> dict[str, float]:
         """The robot's current limits."""
@@ -447,28 +472,35 @@ class World:
             self._odometry_is_true = not self._off.any()
 
     # -- stepping -------------------------------------------------------------------------
-    def _read(self) -> np.ndarray:
-        self._S = s = self._batch.read()
-        return s
+    def _state(self) -> np.ndarray:
+        """(rows, 6) every body's angle, x, y, vx, vy, ω, exactly as pymunk would return them.
+
+        Cached in ``_S`` until something touches the bodies (``set_pose``, ``stop``, adding
+        a robot): after a pymunk tick it is the tick's last read, after a free-flight tick
+        the state that tick wrote (see :meth:`_fly_free`)."""
+        if self._S is None:
+            self._S = self._batch.read()
+        return self._S
 
     def _profile(self, m: int) -> np.ndarray:
-        """(m, N, 2) drive (v, ω) after each of the next m steps (closed form of the ramp)."""
+        """(m, N, 2) drive (v, ω) after each of the next m steps (closed form of the ramp).
+
+        An axis ramps towards its clamped target at its acceleration, or at its deceleration
+        when it slows down; an axis whose target has the opposite sign (``flip``) first
+        decelerates to zero, then accelerates: those rows are replaced at the end, so the
+        ramp computed for them before does not matter."""
         t = self._times.get(m)
         if t is None:
             t = self._times[m] = (np.arange(1, m + 1) * self._dt)[:, None, None]
         cur = self._cur
-        maxes = self._maxes
-        tgt = np.minimum(np.maximum(self._setpoint, -maxes), maxes)
-        prod = cur * tgt
-        flip = prod < 0.0
+        tgt = np.minimum(np.maximum(self._setpoint, self._negmax), self._maxes)
+        flip = cur * tgt < _ZERO
         slowing = np.abs(tgt) < np.abs(cur)
-        slowing |= flip
         rt = np.where(slowing, self._dec, self._acc) * t
-        d = tgt - cur
-        p = np.minimum(d, rt)
-        np.maximum(p, -rt, out=p)
+        p = np.minimum(tgt - cur, rt)
+        np.maximum(p, np.negative(rt, out=rt), out=p)
         p += cur
-        if flip.any():
+        if np.count_nonzero(flip):
             dec, t0 = self._dec, np.abs(cur) / self._dec
             first = cur - np.sign(cur) * dec * t
             second = np.sign(tgt) * np.minimum(np.abs(tgt), self._acc * (t - t0))
@@ -488,8 +520,8 @@ class World:
             return
         prof = self._profile(m)
         if self.free_flight:
-            state = self._S if self._S is not None else self._read()
-            if self._nothing_can_touch(state[:n], prof):
+            state = self._state()
+            if self._nothing_can_touch(state, prof):
                 self._fly_free(state, prof)
                 return
         self._pymunk_steps(prof)
@@ -512,7 +544,7 @@ class World:
         cp_step, cp_space = pb.lib.cpSpaceStep, space._space
         tmp = np.empty(n)
         ang = np.empty(n)
-        s = self._S if self._S is not None else read()
+        s = self._state()
         start = s[:n, :3].copy()  # angle, x, y
         prev = start
         th, om, vel = s[:n, 0], s[:n, 5], s[:n, 3:6]
@@ -543,7 +575,7 @@ class World:
             else:
                 space.step(dt)
         self._steps += m
-        s = read()
+        self._S = s = read()
         end = s[:n, :3].copy()
         self._cur = prof[-1].copy()
         applied = prof[-2] if m > 1 else before
@@ -567,6 +599,7 @@ class World:
         elif self._retry > 0:
             self._retry -= 1
             return False
+        state = state[: len(self._bodies)]
         speed = float(np.abs(state[:, 3:5]).max()) * _SQRT2
         travel = dt * (max(speed, self._vmax) + (m - 1) * self._vmax)
         return self._spend(*self._measure_gaps(state), travel)
@@ -609,29 +642,35 @@ class World:
 
         Step j first moves each body with the velocity of step j − 1 (the current one for
         j = 0), then sets its velocity to v_j along the mid-step heading of the next step,
-        exactly as ``_pymunk_steps`` drives pymunk. Positions are complex numbers x + iy."""
-        m, dt = len(prof), self._dt
-        new = self._batch.state  # every body's row; the robots' rows are rewritten below
-        new[:] = state
-        n = len(self._bodies)
-        last = new[:n]
-        xy, vxy = _complex_columns(last, 1), _complex_columns(last, 3)
+        exactly as ``_pymunk_steps`` drives pymunk. Positions are complex numbers x + iy.
+
+        The result is written to every body in ``self._batch.state`` (the rows of any other
+        body as they were read), which then stays the cached state: pymunk returns the
+        written values exactly, except that a position of -0.0 comes back as +0.0, so the
+        positions get the same ``+ 0.0`` after the write."""
+        m, dt = len(prof), self._dt_a
+        batch, rows = self._batch, self._rows
+        if state is not batch.state:
+            batch.state[:] = state
+        xy, vxy = rows.xy, rows.vxy
         v, w = prof[:, :, 0], prof[:, :, 1]
-        start = None if self._noise_free else last[:, :3].copy()
-        theta0 = last[:, 0] + last[:, 5] * dt  # heading after step 0's position update
-        turned = np.cumsum(w, axis=0)
-        mid = theta0 + dt * (turned - 0.5 * w)  # heading in the middle of each next step
-        vel = v * np.exp(1j * mid)
+        start = None if self._noise_free else rows.pose.copy()
+        theta0 = rows.theta + rows.omega * dt  # heading after step 0's position update
+        turned = np.add.accumulate(w)  # cumulative sums over the steps
+        mid = theta0 + dt * (turned - _HALF * w)  # heading in the middle of each next step
+        vel = v * np.exp(_I * mid)
         xy += dt * vxy  # step 0 moves with the velocity the tick started with
         if m > 1:
-            xy += dt * vel[:-1].sum(axis=0)
-            last[:, 0] = theta0 + dt * turned[-2]
+            xy += dt * np.add.reduce(vel[:-1])
+            np.add(theta0, dt * turned[-2], out=rows.theta)
         else:
-            last[:, 0] = theta0
+            rows.theta[:] = theta0
         vxy[:] = vel[-1]
-        last[:, 5] = w[-1]
-        self._batch.write_state()
-        self._S = None
+        rows.omega[:] = w[-1]
+        batch.write_state()
+        end = None if start is None else rows.pose.copy()
+        xy += _ZERO  # now as pymunk would return it
+        self._S = batch.state
         self._index_stale = True
         self._steps += m
         self.free_ticks += 1
@@ -641,7 +680,7 @@ class World:
         self._vel[:] = applied
         self._last = (self._vel, applied, None)  # read-only until the next step replaces it
         if start is not None:
-            self._odometry(start, last[:, :3].copy())
+            self._odometry(start, end)
 
     def _measure(self, prev: np.ndarray, end: np.ndarray, applied: np.ndarray) -> None:
         d = end - prev
@@ -693,8 +732,7 @@ class World:
         n = len(self._bodies)
         if n == 0:
             return np.zeros((0, 3))
-        s = self._S if self._S is not None else self._read()
-        return s[:n][:, [1, 2, 0]]
+        return self._state()[:n].take(_POSE_COLUMNS, axis=1)
 
     def velocities(self) -> np.ndarray:
         """(N, 2) measured v, ω over the last physics step (≈0 when blocked)."""
