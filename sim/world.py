@@ -20,6 +20,7 @@ rounding, half the cost of a four-robot tick. Contacts always go through pymunk.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -162,6 +163,7 @@ _SQRT2 = math.sqrt(2.0)
 #: array on every call (~0.3 µs, as much as the operation itself on a few robots); the
 #: values, and so every result, are the same.
 _ZERO = np.array(0.0)
+_ZERO_C = np.array(0j)  # complex operands as complex: no cast per call
 _HALF = np.array(0.5)
 _I = np.array(1j)
 #: State columns (angle, x, y, ...) that make a pose (x, y, theta).
@@ -184,12 +186,17 @@ class _Rows:
         self.xy, self.vxy = _complex_columns(rows, 1), _complex_columns(rows, 3)
 
 
+@functools.cache
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (i, j) of every pair i < j of n points."""
+    return np.triu_indices(n, 1)
+
+
 def _smallest_distance(points: np.ndarray) -> float:
     """Smallest distance between two of the points (complex x + iy)."""
     if len(points) <= PAIRWISE_LIMIT:
-        d = np.abs(points[:, None] - points[None, :])
-        np.fill_diagonal(d, math.inf)
-        return float(d.min())
+        i, j = _pairs(len(points))
+        return float(np.minimum.reduce(np.abs(points[i] - points[j])))
     from scipy.spatial import cKDTree
 
     xy = np.column_stack((points.real, points.imag))
@@ -217,7 +224,8 @@ class World:
         if config.physics_rate <= 0:
             raise ValueError("physics_rate must be > 0")
         self._dt = 1.0 / config.physics_rate
-        self._dt_a = np.array(self._dt)  # the same as a 0-d array (see _ZERO)
+        self._dt_a = np.array(self._dt)  # the same as 0-d arrays (see _ZERO)
+        self._dt_c = np.array(complex(self._dt))
         self._steps = 0
         self._rng = np.random.default_rng(config.seed)
         self._noise_free = not config.odometry_noise > 0.0
@@ -600,7 +608,7 @@ class World:
             self._retry -= 1
             return False
         state = state[: len(self._bodies)]
-        speed = float(np.abs(state[:, 3:5]).max()) * _SQRT2
+        speed = float(np.maximum.reduce(np.abs(state[:, 3:5]), axis=None)) * _SQRT2
         travel = dt * (max(speed, self._vmax) + (m - 1) * self._vmax)
         return self._spend(*self._measure_gaps(state), travel)
 
@@ -625,8 +633,8 @@ class World:
         static = math.inf
         arena = self.config.arena
         if arena is not None:
-            half_w, half_h = arena[0] / 2.0, arena[1] / 2.0
-            static = min(half_w - float(np.abs(x).max()), half_h - float(np.abs(y).max())) - r
+            far_x, far_y = np.maximum.reduce(np.abs(state[:, 1:3])).tolist()
+            static = min(arena[0] / 2.0 - far_x, arena[1] / 2.0 - far_y) - r
         if len(self._boxes):
             b = self._boxes
             dx = np.maximum(np.maximum(b[:, 0] - x[:, None], x[:, None] - b[:, 2]), 0.0)
@@ -634,7 +642,7 @@ class World:
             static = min(static, float(np.hypot(dx, dy).min()) - r)
         pair = math.inf
         if self.config.robot_collisions and len(x) > 1:
-            pair = _smallest_distance(x + 1j * y) - 2.0 * r
+            pair = _smallest_distance(_complex_columns(state, 1)) - 2.0 * r
         return pair, static
 
     def _fly_free(self, state: np.ndarray, prof: np.ndarray) -> None:
@@ -648,7 +656,7 @@ class World:
         body as they were read), which then stays the cached state: pymunk returns the
         written values exactly, except that a position of -0.0 comes back as +0.0, so the
         positions get the same ``+ 0.0`` after the write."""
-        m, dt = len(prof), self._dt_a
+        m, dt, dt_c = len(prof), self._dt_a, self._dt_c
         batch, rows = self._batch, self._rows
         if state is not batch.state:
             batch.state[:] = state
@@ -659,9 +667,9 @@ class World:
         turned = np.add.accumulate(w)  # cumulative sums over the steps
         mid = theta0 + dt * (turned - _HALF * w)  # heading in the middle of each next step
         vel = v * np.exp(_I * mid)
-        xy += dt * vxy  # step 0 moves with the velocity the tick started with
+        xy += dt_c * vxy  # step 0 moves with the velocity the tick started with
         if m > 1:
-            xy += dt * np.add.reduce(vel[:-1])
+            xy += dt_c * np.add.reduce(vel[:-1])
             np.add(theta0, dt * turned[-2], out=rows.theta)
         else:
             rows.theta[:] = theta0
@@ -669,7 +677,7 @@ class World:
         rows.omega[:] = w[-1]
         batch.write_state()
         end = None if start is None else rows.pose.copy()
-        xy += _ZERO  # now as pymunk would return it
+        xy += _ZERO_C  # now as pymunk would return it
         self._S = batch.state
         self._index_stale = True
         self._steps += m
