@@ -163,7 +163,6 @@ _SQRT2 = math.sqrt(2.0)
 #: array on every call (~0.3 µs, as much as the operation itself on a few robots); the
 #: values, and so every result, are the same.
 _ZERO = np.array(0.0)
-_ZERO_C = np.array(0j)  # complex operands as complex: no cast per call
 _HALF = np.array(0.5)
 _I = np.array(1j)
 #: State columns (angle, x, y, ...) that make a pose (x, y, theta).
@@ -225,7 +224,8 @@ class World:
             raise ValueError("physics_rate must be > 0")
         self._dt = 1.0 / config.physics_rate
         self._dt_a = np.array(self._dt)  # the same as 0-d arrays (see _ZERO)
-        self._dt_c = np.array(complex(self._dt))
+        self._dt_c = np.array(complex(self._dt))  # complex operands as complex: no cast
+        self._rate_a = np.array(1.0 / self._dt)
         self._steps = 0
         self._rng = np.random.default_rng(config.seed)
         self._noise_free = not config.odometry_noise > 0.0
@@ -552,6 +552,7 @@ class World:
         cp_step, cp_space = pb.lib.cpSpaceStep, space._space
         tmp = np.empty(n)
         ang = np.empty(n)
+        dt_a = self._dt_a
         s = self._state()
         start = s[:n, :3].copy()  # angle, x, y
         prev = start
@@ -564,7 +565,7 @@ class World:
                     th, om, vel = s[:n, 0], s[:n, 5], s[:n, 3:6]
                 if j == m - 1:
                     prev = s[:n, :3].copy()
-            np.multiply(om, dt, out=ang)
+            np.multiply(om, dt_a, out=ang)
             ang += th
             ang += half[j]
             v = vp[j]
@@ -652,10 +653,11 @@ class World:
         j = 0), then sets its velocity to v_j along the mid-step heading of the next step,
         exactly as ``_pymunk_steps`` drives pymunk. Positions are complex numbers x + iy.
 
-        The result is written to every body in ``self._batch.state`` (the rows of any other
-        body as they were read), which then stays the cached state: pymunk returns the
-        written values exactly, except that a position of -0.0 comes back as +0.0, so the
-        positions get the same ``+ 0.0`` after the write."""
+        The result is written to every body from ``self._batch.state`` (the rows of any
+        other body as they were read), which then stays the cached state: pymunk returns
+        the written values exactly, except that it turns a position of -0.0 into +0.0.  A
+        position here is never -0.0: it starts as pymunk's or as a previous tick's, and
+        a sum is -0.0 only if both terms are."""
         m, dt, dt_c = len(prof), self._dt_a, self._dt_c
         batch, rows = self._batch, self._rows
         if state is not batch.state:
@@ -676,8 +678,6 @@ class World:
         vxy[:] = vel[-1]
         rows.omega[:] = w[-1]
         batch.write_state()
-        end = None if start is None else rows.pose.copy()
-        xy += _ZERO_C  # now as pymunk would return it
         self._S = batch.state
         self._index_stale = True
         self._steps += m
@@ -688,13 +688,13 @@ class World:
         self._vel[:] = applied
         self._last = (self._vel, applied, None)  # read-only until the next step replaces it
         if start is not None:
-            self._odometry(start, end)
+            self._odometry(start, rows.pose.copy())
 
     def _measure(self, prev: np.ndarray, end: np.ndarray, applied: np.ndarray) -> None:
         d = end - prev
-        d *= 1.0 / self._dt
+        d *= self._rate_a
         mid = end[:, 0] + prev[:, 0]
-        mid *= 0.5
+        mid *= _HALF
         vel = self._vel
         v = d[:, 1] * np.cos(mid)
         v += d[:, 2] * np.sin(mid)
@@ -702,7 +702,7 @@ class World:
         vel[:, 1] = d[:, 0]
         self._last = (vel.copy(), applied.copy(), None)
         # In free space the motion is exactly the drive's; only contacts make them differ.
-        if np.abs(vel - applied).max() <= 1e-6:
+        if np.maximum.reduce(np.abs(vel - applied), axis=None) <= 1e-6:
             return
         # A blocked axis cannot keep ramping: the drive falls back to the measured speed (but
         # keeps pushing gently, STALL_PUSH), so backing off or turning away responds at once.
@@ -754,11 +754,21 @@ class World:
         """(N, 2) the drive's current v, ω (after the ramp and limits, before contacts)."""
         return self._cur.copy()
 
+    def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(odometry, velocities, true poses): what a controller loop asks every tick, with
+        the true poses gathered once for both."""
+        true = self.true_poses()
+        odo = self._odometry_from(true)
+        return (odo.copy() if odo is true else odo), self._vel.copy(), true
+
     def odometry(self) -> np.ndarray:
         """(N, 3) dead-reckoned x, y, theta."""
+        return self._odometry_from(self.true_poses() if self._noise_free else None)
+
+    def _odometry_from(self, t: np.ndarray | None) -> np.ndarray:
+        """Odometry given the true poses ``t`` (unused with noise on); may return ``t``."""
         if not self._noise_free:
             return self._odo.copy()
-        t = self.true_poses()
         if self._odometry_is_true:  # no SETO since the start: odometry = true pose
             return t
         off = self._off

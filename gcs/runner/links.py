@@ -68,15 +68,13 @@ class Fleet:
     def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(odometry poses, measured v/ω, true poses) with NaN rows for absent robots."""
         if self._all_simulated:  # the world's rows are the team's rows
-            w = self.world
-            return w.odometry(), w.velocities(), w.true_poses()
+            return self.world.observe()
         pose = np.full((self.n, 3), np.nan)
         vel = np.full((self.n, 2), np.nan)
         true = np.full((self.n, 3), np.nan)
         if len(self.sim_rows):
-            pose[self.sim_rows] = self.world.odometry()
-            vel[self.sim_rows] = self.world.velocities()
-            true[self.sim_rows] = self.world.true_poses()
+            rows = self.sim_rows
+            pose[rows], vel[rows], true[rows] = self.world.observe()
         for row, link in self.links.items():
             pose[row] = link.pose()
             vel[row] = link.velocity()
