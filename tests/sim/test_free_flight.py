@@ -96,3 +96,57 @@ def test_sonar_finds_a_robot_moved_by_free_flight():
     r = w.sonar(0)[0]  # the left sonar (0.070, 0.100, 90°)
     expected = y - AMIGO_SH.front - 0.100
     assert r == pytest.approx(expected, abs=0.015)
+
+
+def _pymunk_poses(w: World) -> np.ndarray:
+    """True poses read from the pymunk bodies one by one (no cache involved)."""
+    return np.array([(b.position.x, b.position.y, b.angle) for b in w.space.bodies])
+
+
+def _pymunk_velocities(w: World) -> np.ndarray:
+    return np.array([(*b.velocity, b.angular_velocity) for b in w.space.bodies])
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.01])
+def test_state_after_free_flight_is_what_pymunk_returns(noise):
+    """The state a free-flight tick wrote is kept as the cache: every query afterwards
+    must equal a fresh pymunk read bit for bit (a robot resting at -0.0 included)."""
+    cfg = WorldConfig(arena=None, odometry_noise=noise, seed=2)
+    w = _fleet(True, cfg, [(-0.0, -0.0, -0.0), (3.0, 0.0, 2.5), (0.0, 3.0, -2.0)])
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        v, om = rng.uniform(-0.5, 0.5, 3), rng.uniform(-1.0, 1.0, 3)
+        v[0] = om[0] = 0.0  # robot 1 stays at rest where it was placed
+        w.command_all(v, om)
+        w.step(0.1)
+        odo, vel, true = w.observe()
+        fresh = _pymunk_poses(w)
+        assert true.tobytes() == fresh.tobytes() == w.true_poses().tobytes()
+        assert odo.tobytes() == w.odometry().tobytes()
+        assert vel.tobytes() == w.velocities().tobytes()
+        assert w._state()[:3, 3:6].tobytes() == _pymunk_velocities(w).tobytes()
+    assert w.free_ticks == 60
+
+
+def test_touching_the_bodies_refreshes_the_cache():
+    w = _fleet(True, WorldConfig(arena=None), [(0.0, 0.0, 0.0), (3.0, 0.0, 0.0)])
+    w.command_all(np.array([0.4, 0.4]), np.zeros(2))
+    for _ in range(10):
+        w.step(0.1)
+    assert w.free_ticks == 10
+    w.set_pose(1, (2.0, 1.0, 0.5))
+    assert tuple(w.true_poses()[1]) == (2.0, 1.0, 0.5)
+    w.stop(0, emergency=True)
+    w.step(0.1)
+    assert w.free_ticks == 11
+    assert w.true_poses().tobytes() == _pymunk_poses(w).tobytes()
+    assert w.velocities()[0].tolist() == [0.0, 0.0]
+
+
+def test_observe_returns_separate_arrays():
+    w = _fleet(True, WorldConfig(arena=None), [(0.0, 0.0, 0.0)])
+    w.step(0.1)
+    odo, vel, true = w.observe()
+    odo[:] = vel[:] = 7.0
+    assert w.true_poses().tolist() == true.tolist() == [[0.0, 0.0, 0.0]]
+    assert w.velocities().tolist() == [[0.0, 0.0]]
