@@ -266,7 +266,7 @@ class World:
         self._batch: _Batch | None = None
         self._rows: _Rows | None = None  # views of the robots' rows of self._batch.state
         self._S: np.ndarray | None = None  # see _state
-        self._times: dict[int, np.ndarray] = {}
+        self._ramps: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # see _ramp
         self._reach_max = 0.0  # largest bounding radius of a robot's collision shape (m)
         self._vmax = 0.0  # fastest drive speed of any robot's model (m/s)
         self._gaps: tuple[float, float] | None = None  # see _nothing_can_touch
@@ -336,6 +336,7 @@ class World:
         self._negmax = -self._maxes
         self._acc = row(self._acc, (model.accel, model.rot_accel))
         self._dec = row(self._dec, (model.decel, model.rot_decel))
+        self._ramps = {}
         self._vel = row(self._vel, (0.0, 0.0))
         self._odo = row(self._odo, (x, y, th))
         self._off = row(self._off, (0.0, 0.0, 0.0))
@@ -440,6 +441,7 @@ class World:
                 raise ValueError(f"{what} must be > 0")
             arr[index, col] = min(value, top)
         self._negmax = -self._maxes
+        self._ramps = {}
 
     def limits(self, index: int) -> dict[str, float]:
         """The robot's current limits."""
@@ -490,6 +492,16 @@ class World:
             self._S = self._batch.read()
         return self._S
 
+    def _ramp(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, acc·t, dec·t) for a tick of m steps: t (m, 1, 1) the time after each step, the
+        others (m, N, 2) how far each axis can ramp by then.  Kept until the limits change
+        (``set_limits``, ``add_robot``), as most ticks have the same m."""
+        ramp = self._ramps.get(m)
+        if ramp is None:
+            t = (np.arange(1, m + 1) * self._dt)[:, None, None]
+            ramp = self._ramps[m] = (t, self._acc * t, self._dec * t)
+        return ramp
+
     def _profile(self, m: int) -> np.ndarray:
         """(m, N, 2) drive (v, ω) after each of the next m steps (closed form of the ramp).
 
@@ -497,14 +509,12 @@ class World:
         when it slows down; an axis whose target has the opposite sign (``flip``) first
         decelerates to zero, then accelerates: those rows are replaced at the end, so the
         ramp computed for them before does not matter."""
-        t = self._times.get(m)
-        if t is None:
-            t = self._times[m] = (np.arange(1, m + 1) * self._dt)[:, None, None]
+        t, acc_t, dec_t = self._ramp(m)
         cur = self._cur
         tgt = np.minimum(np.maximum(self._setpoint, self._negmax), self._maxes)
         flip = cur * tgt < _ZERO
         slowing = np.abs(tgt) < np.abs(cur)
-        rt = np.where(slowing, self._dec, self._acc) * t
+        rt = np.where(slowing, dec_t, acc_t)
         p = np.minimum(tgt - cur, rt)
         np.maximum(p, np.negative(rt, out=rt), out=p)
         p += cur
