@@ -15,7 +15,12 @@ Free flight: when no robot can reach another robot, a wall or an obstacle within
 (distances against each robot's bounding radius plus the farthest it can travel), nothing
 can touch, so the tick's physics steps are that same midpoint rule summed in closed form over
 the steps (cumulative sums, one batch write) instead of one pymunk step each: same motion to
-rounding, half the cost of a four-robot tick. Contacts always go through pymunk.
+rounding, a fraction of the cost of a four-robot tick. The state it writes is exactly what
+pymunk would return, so it stays the cached state and the queries after the tick read
+nothing from pymunk. Contacts always go through pymunk.
+
+Small teams: on a few robots a numpy call costs the same whatever its size, so the per-tick
+code counts calls: views and constant operands are made once, not per call.
 """
 
 from __future__ import annotations
