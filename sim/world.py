@@ -228,9 +228,9 @@ class World:
         if config.physics_rate <= 0:
             raise ValueError("physics_rate must be > 0")
         self._dt = 1.0 / config.physics_rate
-        self._dt_a = np.array(self._dt)  # the same as 0-d arrays (see _ZERO)
-        self._dt_c = np.array(complex(self._dt))  # complex operands as complex: no cast
-        self._rate_a = np.array(1.0 / self._dt)
+        # dt and 1/dt as 0-d operands (see _ZERO); dt also complex, for complex operands
+        self._dt_a, self._inv_dt_a = np.array(self._dt), np.array(1.0 / self._dt)
+        self._dt_c = np.array(complex(self._dt))
         self._steps = 0
         self._rng = np.random.default_rng(config.seed)
         self._noise_free = not config.odometry_noise > 0.0
@@ -707,7 +707,7 @@ class World:
 
     def _measure(self, prev: np.ndarray, end: np.ndarray, applied: np.ndarray) -> None:
         d = end - prev
-        d *= self._rate_a
+        d *= self._inv_dt_a
         mid = end[:, 0] + prev[:, 0]
         mid *= _HALF
         vel = self._vel
