@@ -15,11 +15,17 @@ Free flight: when no robot can reach another robot, a wall or an obstacle within
 (distances against each robot's bounding radius plus the farthest it can travel), nothing
 can touch, so the tick's physics steps are that same midpoint rule summed in closed form over
 the steps (cumulative sums, one batch write) instead of one pymunk step each: same motion to
-rounding, half the cost of a four-robot tick. Contacts always go through pymunk.
+rounding, a fraction of the cost of a four-robot tick. The state it writes is exactly what
+pymunk would return, so it stays the cached state and the queries after the tick read
+nothing from pymunk. Contacts always go through pymunk.
+
+Small teams: on a few robots a numpy call costs the same whatever its size, so the per-tick
+code counts calls: views and constant operands are made once, not per call.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -158,6 +164,14 @@ PAIRWISE_LIMIT = 48
 
 
 _SQRT2 = math.sqrt(2.0)
+#: Operands of the per-tick arithmetic as 0-d arrays: NumPy converts a Python number to an
+#: array on every call (~0.3 µs, as much as the operation itself on a few robots); the
+#: values, and so every result, are the same.
+_ZERO = np.array(0.0)
+_HALF = np.array(0.5)
+_I = np.array(1j)
+#: State columns (angle, x, y, ...) that make a pose (x, y, theta).
+_POSE_COLUMNS = np.array([1, 2, 0])
 
 
 def _complex_columns(rows: np.ndarray, first: int) -> np.ndarray:
@@ -165,12 +179,28 @@ def _complex_columns(rows: np.ndarray, first: int) -> np.ndarray:
     return rows[:, first : first + 2].view(np.complex128)[:, 0]
 
 
+class _Rows:
+    """Column views of the robots' rows (the first n) of a (rows, 6) state array, made once
+    so that a free-flight tick does not slice them again."""
+
+    def __init__(self, state: np.ndarray, n: int):
+        rows = state[:n]
+        self.pose = rows[:, :3]  # angle, x, y
+        self.theta, self.omega = rows[:, 0], rows[:, 5]
+        self.xy, self.vxy = _complex_columns(rows, 1), _complex_columns(rows, 3)
+
+
+@functools.cache
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (i, j) of every pair i < j of n points."""
+    return np.triu_indices(n, 1)
+
+
 def _smallest_distance(points: np.ndarray) -> float:
     """Smallest distance between two of the points (complex x + iy)."""
     if len(points) <= PAIRWISE_LIMIT:
-        d = np.abs(points[:, None] - points[None, :])
-        np.fill_diagonal(d, math.inf)
-        return float(d.min())
+        i, j = _pairs(len(points))
+        return float(np.minimum.reduce(np.abs(points[i] - points[j])))
     from scipy.spatial import cKDTree
 
     xy = np.column_stack((points.real, points.imag))
@@ -198,6 +228,9 @@ class World:
         if config.physics_rate <= 0:
             raise ValueError("physics_rate must be > 0")
         self._dt = 1.0 / config.physics_rate
+        # dt and 1/dt as 0-d operands (see _ZERO); dt also complex, for complex operands
+        self._dt_a, self._inv_dt_a = np.array(self._dt), np.array(1.0 / self._dt)
+        self._dt_c = np.array(complex(self._dt))
         self._steps = 0
         self._rng = np.random.default_rng(config.seed)
         self._noise_free = not config.odometry_noise > 0.0
@@ -223,6 +256,7 @@ class World:
         self._setpoint = z2.copy()
         self._cur = z2.copy()  # drive (v, ω) after limits
         self._maxes = z2.copy()
+        self._negmax = z2.copy()  # -self._maxes, the lower clamp of a setpoint
         self._acc = z2.copy()
         self._dec = z2.copy()
         self._vel = z2.copy()  # measured (v, ω)
@@ -235,8 +269,9 @@ class World:
         self._K = np.zeros((0, 3))
         self._setarr = np.zeros((0, 3))
         self._batch: _Batch | None = None
-        self._S: np.ndarray | None = None  # last read, valid until bodies are touched
-        self._times: dict[int, np.ndarray] = {}
+        self._rows: _Rows | None = None  # views of the robots' rows of self._batch.state
+        self._S: np.ndarray | None = None  # see _state
+        self._ramps: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # see _ramp
         self._reach_max = 0.0  # largest bounding radius of a robot's collision shape (m)
         self._vmax = 0.0  # fastest drive speed of any robot's model (m/s)
         self._gaps: tuple[float, float] | None = None  # see _nothing_can_touch
@@ -303,8 +338,10 @@ class World:
         self._setpoint = row(self._setpoint, (0.0, 0.0))
         self._cur = row(self._cur, (0.0, 0.0))
         self._maxes = row(self._maxes, (model.max_speed, model.max_rot_speed))
+        self._negmax = -self._maxes
         self._acc = row(self._acc, (model.accel, model.rot_accel))
         self._dec = row(self._dec, (model.decel, model.rot_decel))
+        self._ramps = {}
         self._vel = row(self._vel, (0.0, 0.0))
         self._odo = row(self._odo, (x, y, th))
         self._off = row(self._off, (0.0, 0.0, 0.0))
@@ -332,6 +369,7 @@ class World:
             raise RuntimeError("pymunk body iteration order differs from robot order")
         self._setarr = np.zeros((len(ids), 3))
         self._batch = _Batch(self._space, len(ids), self._setarr)
+        self._rows = _Rows(self._batch.state, n)
         self._S = None
         self._gaps, self._retry = None, 0
 
@@ -407,6 +445,8 @@ class World:
             if what in ("accel", "decel", "rot_accel", "rot_decel") and value == 0.0:
                 raise ValueError(f"{what} must be > 0")
             arr[index, col] = min(value, top)
+        self._negmax = -self._maxes
+        self._ramps = {}
 
     def limits(self, index: int) -> dict[str, float]:
         """The robot's current limits."""
@@ -447,28 +487,43 @@ class World:
             self._odometry_is_true = not self._off.any()
 
     # -- stepping -------------------------------------------------------------------------
-    def _read(self) -> np.ndarray:
-        self._S = s = self._batch.read()
-        return s
+    def _state(self) -> np.ndarray:
+        """(rows, 6) every body's angle, x, y, vx, vy, ω, exactly as pymunk would return them.
+
+        Cached in ``_S`` until something touches the bodies (``set_pose``, ``stop``, adding
+        a robot): after a pymunk tick it is the tick's last read, after a free-flight tick
+        the state that tick wrote (see :meth:`_fly_free`)."""
+        if self._S is None:
+            self._S = self._batch.read()
+        return self._S
+
+    def _ramp(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, acc·t, dec·t) for a tick of m steps: t (m, 1, 1) the time after each step, the
+        others (m, N, 2) how far each axis can ramp by then.  Kept until the limits change
+        (``set_limits``, ``add_robot``), as most ticks have the same m."""
+        ramp = self._ramps.get(m)
+        if ramp is None:
+            t = (np.arange(1, m + 1) * self._dt)[:, None, None]
+            ramp = self._ramps[m] = (t, self._acc * t, self._dec * t)
+        return ramp
 
     def _profile(self, m: int) -> np.ndarray:
-        """(m, N, 2) drive (v, ω) after each of the next m steps (closed form of the ramp)."""
-        t = self._times.get(m)
-        if t is None:
-            t = self._times[m] = (np.arange(1, m + 1) * self._dt)[:, None, None]
+        """(m, N, 2) drive (v, ω) after each of the next m steps (closed form of the ramp).
+
+        An axis ramps towards its clamped target at its acceleration, or at its deceleration
+        when it slows down; an axis whose target has the opposite sign (``flip``) first
+        decelerates to zero, then accelerates: those rows are replaced at the end, so the
+        ramp computed for them before does not matter."""
+        t, acc_t, dec_t = self._ramp(m)
         cur = self._cur
-        maxes = self._maxes
-        tgt = np.minimum(np.maximum(self._setpoint, -maxes), maxes)
-        prod = cur * tgt
-        flip = prod < 0.0
+        tgt = np.minimum(np.maximum(self._setpoint, self._negmax), self._maxes)
+        flip = cur * tgt < _ZERO
         slowing = np.abs(tgt) < np.abs(cur)
-        slowing |= flip
-        rt = np.where(slowing, self._dec, self._acc) * t
-        d = tgt - cur
-        p = np.minimum(d, rt)
-        np.maximum(p, -rt, out=p)
+        rt = np.where(slowing, dec_t, acc_t)
+        p = np.minimum(tgt - cur, rt)
+        np.maximum(p, np.negative(rt, out=rt), out=p)
         p += cur
-        if flip.any():
+        if np.count_nonzero(flip):
             dec, t0 = self._dec, np.abs(cur) / self._dec
             first = cur - np.sign(cur) * dec * t
             second = np.sign(tgt) * np.minimum(np.abs(tgt), self._acc * (t - t0))
@@ -488,8 +543,8 @@ class World:
             return
         prof = self._profile(m)
         if self.free_flight:
-            state = self._S if self._S is not None else self._read()
-            if self._nothing_can_touch(state[:n], prof):
+            state = self._state()
+            if self._nothing_can_touch(state, prof):
                 self._fly_free(state, prof)
                 return
         self._pymunk_steps(prof)
@@ -512,7 +567,8 @@ class World:
         cp_step, cp_space = pb.lib.cpSpaceStep, space._space
         tmp = np.empty(n)
         ang = np.empty(n)
-        s = self._S if self._S is not None else read()
+        dt_a = self._dt_a
+        s = self._state()
         start = s[:n, :3].copy()  # angle, x, y
         prev = start
         th, om, vel = s[:n, 0], s[:n, 5], s[:n, 3:6]
@@ -524,7 +580,7 @@ class World:
                     th, om, vel = s[:n, 0], s[:n, 5], s[:n, 3:6]
                 if j == m - 1:
                     prev = s[:n, :3].copy()
-            np.multiply(om, dt, out=ang)
+            np.multiply(om, dt_a, out=ang)
             ang += th
             ang += half[j]
             v = vp[j]
@@ -543,7 +599,7 @@ class World:
             else:
                 space.step(dt)
         self._steps += m
-        s = read()
+        self._S = s = read()
         end = s[:n, :3].copy()
         self._cur = prof[-1].copy()
         applied = prof[-2] if m > 1 else before
@@ -567,7 +623,8 @@ class World:
         elif self._retry > 0:
             self._retry -= 1
             return False
-        speed = float(np.abs(state[:, 3:5]).max()) * _SQRT2
+        state = state[: len(self._bodies)]
+        speed = float(np.maximum.reduce(np.abs(state[:, 3:5]), axis=None)) * _SQRT2
         travel = dt * (max(speed, self._vmax) + (m - 1) * self._vmax)
         return self._spend(*self._measure_gaps(state), travel)
 
@@ -592,8 +649,8 @@ class World:
         static = math.inf
         arena = self.config.arena
         if arena is not None:
-            half_w, half_h = arena[0] / 2.0, arena[1] / 2.0
-            static = min(half_w - float(np.abs(x).max()), half_h - float(np.abs(y).max())) - r
+            far_x, far_y = np.maximum.reduce(np.abs(state[:, 1:3])).tolist()
+            static = min(arena[0] / 2.0 - far_x, arena[1] / 2.0 - far_y) - r
         if len(self._boxes):
             b = self._boxes
             dx = np.maximum(np.maximum(b[:, 0] - x[:, None], x[:, None] - b[:, 2]), 0.0)
@@ -601,7 +658,7 @@ class World:
             static = min(static, float(np.hypot(dx, dy).min()) - r)
         pair = math.inf
         if self.config.robot_collisions and len(x) > 1:
-            pair = _smallest_distance(x + 1j * y) - 2.0 * r
+            pair = _smallest_distance(_complex_columns(state, 1)) - 2.0 * r
         return pair, static
 
     def _fly_free(self, state: np.ndarray, prof: np.ndarray) -> None:
@@ -609,29 +666,34 @@ class World:
 
         Step j first moves each body with the velocity of step j − 1 (the current one for
         j = 0), then sets its velocity to v_j along the mid-step heading of the next step,
-        exactly as ``_pymunk_steps`` drives pymunk. Positions are complex numbers x + iy."""
-        m, dt = len(prof), self._dt
-        new = self._batch.state  # every body's row; the robots' rows are rewritten below
-        new[:] = state
-        n = len(self._bodies)
-        last = new[:n]
-        xy, vxy = _complex_columns(last, 1), _complex_columns(last, 3)
+        exactly as ``_pymunk_steps`` drives pymunk. Positions are complex numbers x + iy.
+
+        The result is written to every body from ``self._batch.state`` (the rows of any
+        other body as they were read), which then stays the cached state: pymunk returns
+        the written values exactly, except that it turns a position of -0.0 into +0.0.  A
+        position here is never -0.0: it starts as pymunk's or as a previous tick's, and
+        a sum is -0.0 only if both terms are."""
+        m, dt, dt_c = len(prof), self._dt_a, self._dt_c
+        batch, rows = self._batch, self._rows
+        if state is not batch.state:
+            batch.state[:] = state
+        xy, vxy = rows.xy, rows.vxy
         v, w = prof[:, :, 0], prof[:, :, 1]
-        start = None if self._noise_free else last[:, :3].copy()
-        theta0 = last[:, 0] + last[:, 5] * dt  # heading after step 0's position update
-        turned = np.cumsum(w, axis=0)
-        mid = theta0 + dt * (turned - 0.5 * w)  # heading in the middle of each next step
-        vel = v * np.exp(1j * mid)
-        xy += dt * vxy  # step 0 moves with the velocity the tick started with
+        start = None if self._noise_free else rows.pose.copy()
+        theta0 = rows.theta + rows.omega * dt  # heading after step 0's position update
+        turned = np.add.accumulate(w)  # cumulative sums over the steps
+        mid = theta0 + dt * (turned - _HALF * w)  # heading in the middle of each next step
+        vel = v * np.exp(_I * mid)
+        xy += dt_c * vxy  # step 0 moves with the velocity the tick started with
         if m > 1:
-            xy += dt * vel[:-1].sum(axis=0)
-            last[:, 0] = theta0 + dt * turned[-2]
+            xy += dt_c * np.add.reduce(vel[:-1])
+            np.add(theta0, dt * turned[-2], out=rows.theta)
         else:
-            last[:, 0] = theta0
+            rows.theta[:] = theta0
         vxy[:] = vel[-1]
-        last[:, 5] = w[-1]
-        self._batch.write_state()
-        self._S = None
+        rows.omega[:] = w[-1]
+        batch.write_state()
+        self._S = batch.state
         self._index_stale = True
         self._steps += m
         self.free_ticks += 1
@@ -641,13 +703,13 @@ class World:
         self._vel[:] = applied
         self._last = (self._vel, applied, None)  # read-only until the next step replaces it
         if start is not None:
-            self._odometry(start, last[:, :3].copy())
+            self._odometry(start, rows.pose.copy())
 
     def _measure(self, prev: np.ndarray, end: np.ndarray, applied: np.ndarray) -> None:
         d = end - prev
-        d *= 1.0 / self._dt
+        d *= self._inv_dt_a
         mid = end[:, 0] + prev[:, 0]
-        mid *= 0.5
+        mid *= _HALF
         vel = self._vel
         v = d[:, 1] * np.cos(mid)
         v += d[:, 2] * np.sin(mid)
@@ -655,7 +717,7 @@ class World:
         vel[:, 1] = d[:, 0]
         self._last = (vel.copy(), applied.copy(), None)
         # In free space the motion is exactly the drive's; only contacts make them differ.
-        if np.abs(vel - applied).max() <= 1e-6:
+        if np.maximum.reduce(np.abs(vel - applied), axis=None) <= 1e-6:
             return
         # A blocked axis cannot keep ramping: the drive falls back to the measured speed (but
         # keeps pushing gently, STALL_PUSH), so backing off or turning away responds at once.
@@ -693,8 +755,7 @@ class World:
         n = len(self._bodies)
         if n == 0:
             return np.zeros((0, 3))
-        s = self._S if self._S is not None else self._read()
-        return s[:n][:, [1, 2, 0]]
+        return self._state()[:n].take(_POSE_COLUMNS, axis=1)
 
     def velocities(self) -> np.ndarray:
         """(N, 2) measured v, ω over the last physics step (≈0 when blocked)."""
@@ -708,11 +769,21 @@ class World:
         """(N, 2) the drive's current v, ω (after the ramp and limits, before contacts)."""
         return self._cur.copy()
 
+    def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(odometry, velocities, true poses): what a controller loop asks every tick, with
+        the true poses gathered once for both."""
+        true = self.true_poses()
+        odo = self._odometry_from(true)
+        return (odo.copy() if odo is true else odo), self._vel.copy(), true
+
     def odometry(self) -> np.ndarray:
         """(N, 3) dead-reckoned x, y, theta."""
+        return self._odometry_from(self.true_poses() if self._noise_free else None)
+
+    def _odometry_from(self, t: np.ndarray | None) -> np.ndarray:
+        """Odometry given the true poses ``t`` (unused with noise on); may return ``t``."""
         if not self._noise_free:
             return self._odo.copy()
-        t = self.true_poses()
         if self._odometry_is_true:  # no SETO since the start: odometry = true pose
             return t
         off = self._off
