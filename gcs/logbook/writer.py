@@ -12,12 +12,14 @@ their rows to it instead of formatting them (`format_worker.py`).
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
-import queue
+import select
 import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -177,7 +179,13 @@ def emit(worker: FormatWorker | None, file: LogFile, rows: np.ndarray) -> None:
 
 
 class FormatWorker:
-    """Formats and writes log rows in a child process (`format_worker.py`), fed by a thread.
+    """Formats and writes log rows in a child process (`format_worker.py`).
+
+    Rows go to the child through a pipe enlarged to `PIPE_BYTES` and written without waiting:
+    a run hands over a batch in a few microseconds and never blocks on the child. What the
+    pipe cannot take yet is kept, in order, and sent first next time. (A sender thread would
+    wait for nothing, but on every hand-over it takes the GIL from the run: that cost a
+    four-robot run a fifth of its speed.)
 
     The files are opened here and inherited by the child, so both write through the same
     open file: if the child cannot start or dies, the rows not yet handed over are formatted
@@ -187,7 +195,8 @@ class FormatWorker:
     def __init__(self, files: Sequence[LogFile]):
         self.files = list(files)
         self._index = {id(f): i for i, f in enumerate(self.files)}
-        self._queue: queue.SimpleQueue[tuple[LogFile, bytes] | None] = queue.SimpleQueue()
+        self._backlog: deque[tuple[LogFile, bytes]] = deque()
+        self._sent = 0  # bytes of the backlog's first block already in the pipe
         self.failed = False
         fds = [f.fd for f in self.files]
         try:
@@ -200,40 +209,57 @@ class FormatWorker:
             self._proc = None
             self.failed = True
             return
-        self._thread = threading.Thread(target=self._send_loop, name="log-sender", daemon=True)
-        self._thread.start()
+        assert self._proc.stdin is not None
+        self._pipe = self._proc.stdin.fileno()
+        _grow_pipe(self._pipe)
+        os.set_blocking(self._pipe, False)
 
     def send(self, file: LogFile, rows: np.ndarray) -> bool:
-        """Queue rows for the child; False when it never started (format them yourself).
-        If it dies later, the sender thread formats what is queued, in order."""
+        """Hand rows to the child; False when it never started (format them yourself).
+        If it has died, they are formatted here, after everything sent before them."""
         if self._proc is None:
             return False
         rows = np.ascontiguousarray(rows, dtype="<f8")
         head = HEADER.pack(self._index[id(file)], rows.shape[1], rows.shape[0])
-        self._queue.put((file, head + rows.tobytes()))
+        self._backlog.append((file, head + rows.tobytes()))
+        self._pump()
         return True
 
-    def _send_loop(self) -> None:
-        assert self._proc is not None and self._proc.stdin is not None
-        pipe = self._proc.stdin.fileno()  # stays open until close() has joined this thread
-        while (item := self._queue.get()) is not None:
-            file, data = item
-            if not self.failed:
-                try:
-                    write_all(pipe, data)
-                    continue
-                except OSError:  # the child died: from here on, format in this process
+    def _pump(self, deadline: float | None = None) -> None:
+        """Write the backlog to the pipe: what it takes now, or (given a monotonic
+        `deadline`) all of it, waiting for room until then. A child that died, or that
+        takes nothing until the deadline, is given up: the rest is formatted here."""
+        while self._backlog and not self.failed:
+            data = self._backlog[0][1]
+            try:
+                self._sent += os.write(self._pipe, memoryview(data)[self._sent :])
+            except BlockingIOError:
+                if deadline is None:
+                    return
+                left = deadline - time.monotonic()
+                if left <= 0 or not select.select([], [self._pipe], [], left)[1]:
                     self.failed = True
-            values = np.frombuffer(data, dtype="<f8", offset=HEADER.size)
-            file.append(format_values(values.tolist(), HEADER.unpack_from(data)[1]))
+                continue
+            except OSError:  # the child died
+                self.failed = True
+                continue
+            if self._sent == len(data):
+                self._backlog.popleft()
+                self._sent = 0
+        if self.failed:  # the child drops a block it got only part of: all of it here
+            for file, data in self._backlog:
+                values = np.frombuffer(data, dtype="<f8", offset=HEADER.size)
+                file.append(format_values(values.tolist(), HEADER.unpack_from(data)[1]))
+            self._backlog.clear()
+            self._sent = 0
 
     def close(self, timeout: float = 60.0) -> None:
-        """Wait until the child has written everything, then let it exit."""
+        """Wait until the child has written everything (for up to `timeout` seconds), then
+        let it exit."""
         if self._proc is None:
             return
         proc, self._proc = self._proc, None
-        self._queue.put(None)
-        self._thread.join()
+        self._pump(deadline=time.monotonic() + timeout)
         assert proc.stdin is not None
         with contextlib.suppress(OSError):
             proc.stdin.close()
@@ -245,6 +271,16 @@ class FormatWorker:
             proc.wait()
         finally:
             killer.cancel()
+
+
+PIPE_BYTES = 1 << 20
+"""Pipe size asked for (Linux's default limit for a user): about 20 batches of a 256-robot
+run, 400 of a four-robot one; elsewhere the system's default (64 KiB on most)."""
+
+
+def _grow_pipe(fd: int) -> None:
+    with contextlib.suppress(AttributeError, OSError):  # F_SETPIPE_SZ is Linux's
+        fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
 
 
 _WORKER_SCRIPT = str(Path(__file__).with_name("format_worker.py"))

@@ -11,7 +11,7 @@ import signal
 
 import numpy as np
 
-from gcs.logbook.writer import FormatWorker, LogWriter, TeamLogWriter, format_block
+from gcs.logbook.writer import FormatWorker, LogFile, LogWriter, TeamLogWriter, format_block
 
 
 def _blocks(seed: int, count: int, columns: int) -> list[np.ndarray]:
@@ -118,3 +118,41 @@ def test_close_kills_a_worker_that_never_exits(tmp_path):
     worker.close(timeout=0.3)
     team.close()
     assert proc.returncode == -signal.SIGKILL
+
+
+def _wide_file(tmp_path, columns: int = 200) -> LogFile:
+    return LogFile(tmp_path / "wide.txt", [f"c{i}" for i in range(columns)])
+
+
+def test_what_the_pipe_cannot_take_yet_follows_in_order(tmp_path):
+    """A child that stops reading (stopped here) while more than its pipe holds is handed
+    over: `send` does not wait, and once the child goes on every row arrives, in order."""
+    log = _wide_file(tmp_path)
+    worker = FormatWorker([log])
+    os.kill(worker._proc.pid, signal.SIGSTOP)
+    rows = np.random.default_rng(5).normal(size=(3000, 200))  # 4.8 MB, the pipe 1 MiB
+    for start in range(0, len(rows), 100):
+        assert worker.send(log, rows[start : start + 100])
+    assert worker._backlog  # left for later, not waited for
+    os.kill(worker._proc.pid, signal.SIGCONT)
+    worker.close()
+    log.close()
+    data = np.loadtxt(tmp_path / "wide.txt", comments="%")
+    assert _same(data, rows)
+
+
+def test_a_hung_worker_is_given_up_at_close_and_the_rest_written_here(tmp_path):
+    log = _wide_file(tmp_path)
+    worker = FormatWorker([log])
+    proc = worker._proc
+    os.kill(proc.pid, signal.SIGSTOP)
+    rows = np.arange(3000 * 200, dtype=float).reshape(3000, 200)
+    for start in range(0, len(rows), 100):
+        worker.send(log, rows[start : start + 100])
+    worker.close(timeout=0.3)
+    log.close()
+    assert proc.returncode == -signal.SIGKILL
+    data = np.loadtxt(tmp_path / "wide.txt", comments="%", ndmin=2)
+    # What sat in the hung child's pipe is gone; the rest is here, whole and in order.
+    kept = _matches_in_order(data, rows)
+    assert kept is not None and kept[-1] == len(rows) - 1 and len(kept) >= 2000
