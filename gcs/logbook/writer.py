@@ -157,6 +157,8 @@ class TeamLogWriter:
         self._count += 1
         if _due(self._count, self._limit, self._last_flush, self.flush_interval):
             self.flush()
+        elif self.worker is not None and self.worker.backlog:
+            self.worker.pump()  # feed the child as it drains its pipe, not only at a flush
 
     def flush(self) -> None:
         if self._count:
@@ -195,7 +197,8 @@ class FormatWorker:
     def __init__(self, files: Sequence[LogFile]):
         self.files = list(files)
         self._index = {id(f): i for i, f in enumerate(self.files)}
-        self._backlog: deque[tuple[LogFile, bytes]] = deque()
+        self.backlog: deque[tuple[LogFile, bytes]] = deque()
+        """Blocks the pipe could not take yet, oldest first (see `pump`)."""
         self._sent = 0  # bytes of the backlog's first block already in the pipe
         self.failed = False
         fds = [f.fd for f in self.files]
@@ -221,16 +224,16 @@ class FormatWorker:
             return False
         rows = np.ascontiguousarray(rows, dtype="<f8")
         head = HEADER.pack(self._index[id(file)], rows.shape[1], rows.shape[0])
-        self._backlog.append((file, head + rows.tobytes()))
-        self._pump()
+        self.backlog.append((file, head + rows.tobytes()))
+        self.pump()
         return True
 
-    def _pump(self, deadline: float | None = None) -> None:
+    def pump(self, deadline: float | None = None) -> None:
         """Write the backlog to the pipe: what it takes now, or (given a monotonic
         `deadline`) all of it, waiting for room until then. A child that died, or that
         takes nothing until the deadline, is given up: the rest is formatted here."""
-        while self._backlog and not self.failed:
-            data = self._backlog[0][1]
+        while self.backlog and not self.failed:
+            data = self.backlog[0][1]
             try:
                 self._sent += os.write(self._pipe, memoryview(data)[self._sent :])
             except BlockingIOError:
@@ -244,13 +247,13 @@ class FormatWorker:
                 self.failed = True
                 continue
             if self._sent == len(data):
-                self._backlog.popleft()
+                self.backlog.popleft()
                 self._sent = 0
         if self.failed:  # the child drops a block it got only part of: all of it here
-            for file, data in self._backlog:
+            for file, data in self.backlog:
                 values = np.frombuffer(data, dtype="<f8", offset=HEADER.size)
                 file.append(format_values(values.tolist(), HEADER.unpack_from(data)[1]))
-            self._backlog.clear()
+            self.backlog.clear()
             self._sent = 0
 
     def close(self, timeout: float = 60.0) -> None:
@@ -259,7 +262,7 @@ class FormatWorker:
         if self._proc is None:
             return
         proc, self._proc = self._proc, None
-        self._pump(deadline=time.monotonic() + timeout)
+        self.pump(deadline=time.monotonic() + timeout)
         assert proc.stdin is not None
         with contextlib.suppress(OSError):
             proc.stdin.close()

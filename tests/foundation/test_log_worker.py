@@ -133,7 +133,7 @@ def test_what_the_pipe_cannot_take_yet_follows_in_order(tmp_path):
     rows = np.random.default_rng(5).normal(size=(3000, 200))  # 4.8 MB, the pipe 1 MiB
     for start in range(0, len(rows), 100):
         assert worker.send(log, rows[start : start + 100])
-    assert worker._backlog  # left for later, not waited for
+    assert worker.backlog  # left for later, not waited for
     os.kill(worker._proc.pid, signal.SIGCONT)
     worker.close()
     log.close()
