@@ -64,6 +64,10 @@ CODE_NAMES = {
 """Leader-array codes of thesis table B.1."""
 
 
+_MISSING = object()
+"""What a memo holds for a key not computed yet."""
+
+
 class VisibilityError(RuntimeError):
     """A controller tried to read data its robot is not allowed to see."""
 
@@ -311,8 +315,19 @@ class Topology:
         self.edges = (coo.row.astype(np.intp), coo.col.astype(np.intp))
         """(i, j) index arrays of every delivered message j → i."""
         self.degree = np.bincount(self.edges[0], minlength=self.n).astype(float)
+        self.degree.flags.writeable = False  # shared (`Heard.count`)
         self.operator = self.A.toarray() if self.n <= DENSE_LIMIT else self.A
         """A as the fastest operator for products: dense for small teams, sparse beyond."""
+        self._memo: dict = {}
+
+    def once(self, key: Hashable, compute: Callable[[], _V]) -> _V:
+        """`compute()` the first time `key` is asked for on this topology, the same value
+        after: a family's per-stage forms of the matrix (a gain over the degrees, say), as the
+        bus keeps one topology per matrix. Shared: callers must not modify it."""
+        value = self._memo.get(key, _MISSING)  # a miss costs no exception (once a tick)
+        if value is _MISSING:
+            value = self._memo[key] = compute()
+        return value
 
     @cached_property
     def everyone_hears(self) -> bool:
@@ -376,7 +391,7 @@ class TickInput:
         theta = self.pose[:, 2]
         self.heading = (np.cos(theta), np.sin(theta))
         self.hand = hand_point(self.pose, self.gains.hand_distance, self.heading)
-        self.hand.flags.writeable = False  # shared with the messages that publish it
+        self.hand.setflags(write=False)  # shared with the messages that publish it
 
     def with_gains(self, gains: Gains) -> TickInput:
         """This tick with other gains (a code's own γ, say), sharing what was computed once
@@ -397,11 +412,10 @@ class TickInput:
         is shared: callers must not modify it. It must not depend on the gains (`with_gains`
         shares the cache).
         """
-        try:
-            return self._memo[key]
-        except KeyError:
+        value = self._memo.get(key, _MISSING)  # a miss costs no exception (once a tick)
+        if value is _MISSING:
             value = self._memo[key] = compute()
-            return value
+        return value
 
     def heard(self, name: str) -> Heard:
         """Field `name` (N, k) of the delivered messages as the neighbours heard it: which
@@ -431,19 +445,18 @@ class TickInput:
         flat = values if values.ndim == 2 else values.reshape(n, -1)
         k = flat.shape[1]
         ok = np.isfinite(flat)
-        every = all_true(ok)
-        finite = every_row(n) if every else ok.all(axis=1)
+        if all_true(ok):  # the usual case: each robot counts every robot it hears
+            total = self.topology.operator.dot(flat)
+            total = total if flat is values else total.reshape(values.shape)
+            return Heard(True, every_row(n), total, self.topology.degree)
+        finite = ok.all(axis=1)
         # One product for the sums and the count: the values beside a column of flags.
         both = np.empty((n, k + 1))
-        if every:
-            both[:, :k] = flat
-            both[:, k] = 1.0
-        else:
-            both[:, :k] = np.where(finite[:, None], flat, 0.0)
-            both[:, k] = finite
+        both[:, :k] = np.where(finite[:, None], flat, 0.0)
+        both[:, k] = finite
         both = self.topology.operator.dot(both)
         total = both[:, :k] if flat is values else both[:, :k].reshape(values.shape)
-        return Heard(every, finite, total, both[:, k])
+        return Heard(False, finite, total, both[:, k])
 
     @property
     def n(self) -> int:

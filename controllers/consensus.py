@@ -53,6 +53,23 @@ def _angle_sum(inp: TickInput) -> np.ndarray:
     )
 
 
+def _angles_close(inp: TickInput) -> bool:
+    """All VC headings, delivered and own, lie within less than π of each other (once a
+    tick). Then no difference θ̂_j − θ̂_i needs wrapping, and the angle sum is the plain one
+    that the product gives with x and y: the usual case (the estimates agree, and unwrapped
+    headings stay continuous), which spares the per-link angle sum. False with a NaN."""
+
+    def compute() -> bool:
+        theta = inp.delivered["vc"][:, 2]
+        high, low = np.maximum.reduce(theta), np.minimum.reduce(theta)
+        if inp.delivered is not inp.prev:  # delayed: the own headings are others
+            own = inp.prev["vc"][:, 2]
+            high, low = max(high, np.maximum.reduce(own)), min(low, np.minimum.reduce(own))
+        return bool(high - low < np.pi)
+
+    return inp.once(("consensus", "close"), compute)
+
+
 def _change_sum(inp: TickInput) -> np.ndarray:
     """Σ_j a_ij (ξ_j ⊖ ξ_j⁻), the neighbours' last change (PD-like term), once a tick."""
 
@@ -66,40 +83,55 @@ def _change_sum(inp: TickInput) -> np.ndarray:
     return inp.once(("consensus", "change"), compute)
 
 
+def _step_gains(
+    inverse: np.ndarray, tg: float, beta: float | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """(Tγ/η_i, β/η_i) as columns, from 1/η_i: the weights of the neighbours' sums."""
+    return inverse * tg, (None if beta is None else inverse * beta)
+
+
 def consensus_update(inp: TickInput, rows: Index, beta: float | None) -> np.ndarray:
     """One P-like (beta None) or PD-like consensus step of the VC estimate for `rows`.
 
     `rows`: robot indices, an index array or a slice (`as_index`). The neighbour sums are
-    the whole team's, computed once a tick for every caller.
+    the whole team's, computed once a tick for every caller; with every estimate known and
+    every robot hearing one, the weights are the stage's (kept with the topology).
     """
     g = inp.gains
+    tg = g.T * g.gamma
     own = inp.prev["vc"][rows]
     own_every, own_ok = inp.own_known("vc")
     heard = inp.heard("vc")
     total, count = heard.total[rows], heard.count[rows]
-    if own_every and heard.all_finite and inp.topology.everyone_hears:
+    topology = inp.topology
+    if own_every and heard.all_finite and topology.everyone_hears:
         update = EVERY  # every estimate known, every robot hears one: nothing to mask
+        gain, change_gain = topology.once(
+            ("consensus", tg, beta),
+            lambda: _step_gains(1.0 / topology.degree[:, None], tg, beta),
+        )
+        gain = gain[rows]
+        change_gain = None if change_gain is None else change_gain[rows]
     else:
         informed = count > 0
         update = where_all(informed if own_every else informed & own_ok[rows])
+        gain, change_gain = _step_gains(1.0 / np.maximum(count, 1.0)[:, None], tg, beta)
     # Every row at once; rows with no update (uninformed, or no estimate yet) are replaced
-    # below. Σ_j a_ij (ξ_j ⊖ ξ_i) = Σ_j a_ij ξ_j − η_i ξ_i, the angle part wrapped per pair;
-    # uninformed neighbours (NaN estimates) contribute nothing: they are not counted.
-    eta = (count if update is EVERY else np.maximum(count, 1.0))[:, None]
-    step = total - eta * own
-    step[:, 2] = _angle_sum(inp)[rows]
-    step *= g.T * g.gamma
-    if beta is not None:
-        step += beta * _change_sum(inp)[rows]
-    step /= eta
-    step += own
+    # below. ξ_i + (Tγ/η_i) Σ_j a_ij (ξ_j ⊖ ξ_i) = (1 − Tγ) ξ_i + (Tγ/η_i) Σ_j a_ij ξ_j, the
+    # angle part wrapped per pair unless no pair needs it; uninformed neighbours (NaN
+    # estimates) contribute nothing: they are not counted.
+    new = own * (1.0 - tg)
+    new += total * gain
+    if not _angles_close(inp):
+        new[:, 2] = own[:, 2] + gain[:, 0] * _angle_sum(inp)[rows]
+    if change_gain is not None:
+        new += _change_sum(inp)[rows] * change_gain
     if update is EVERY:
-        return step
-    new = own.copy()
-    # A robot's first estimate is the mean of its informed neighbours' estimates.
+        return new
     fresh = informed & ~own_ok[rows]
+    new[~update] = own[~update]
+    # A robot's first estimate is the mean of its informed neighbours' estimates.
     new[fresh] = total[fresh] / count[fresh, None]
-    new[update] = step[update]
     return new
 
 
@@ -129,12 +161,13 @@ def rows_at(n: int, rows: Index, ready: Index) -> tuple[Index, Index] | None:
 
 class Slots(NamedTuple):
     """Formation slots δ of a family's rows, prepared with its plan rather than every tick:
-    the offsets and their quarter turns, and which rows have a slot (a finite offset)."""
+    the offsets as complex numbers, and which rows have a slot (a finite offset)."""
 
     delta: np.ndarray
     """δ = (δx, δy), one row each."""
-    perp: np.ndarray
-    """J δ = (−δy, δx): R(θ) δ = cos θ δ + sin θ J δ, two whole-array products."""
+    turn: np.ndarray
+    """δx + i δy, one row each ((n, 1)): R(θ) δ = e^{iθ} δ is one product, and its float
+    view is the (n, 2) array of the turned offsets."""
     ready: Index
     """EVERY when every row has a slot, else the mask of those that do."""
 
@@ -142,10 +175,13 @@ class Slots(NamedTuple):
     def of(cls, offsets: np.ndarray) -> Slots:
         """The slots of offsets (one row each, (x, y)), NaN rows for robots without one."""
         delta = np.array(offsets, dtype=float)
-        perp = np.empty_like(delta)
-        perp[:, 0], perp[:, 1] = -delta[:, 1], delta[:, 0]
-        delta.flags.writeable = perp.flags.writeable = False
-        return cls(delta, perp, finite_index(delta))
+        turn = delta.view(complex)
+        delta.flags.writeable = False
+        return cls(delta, turn, finite_index(delta))
+
+
+_I = np.array(1j)
+"""i as a 0-d array (cheaper as an operand than a Python complex)."""
 
 
 def _ready(vc_new: np.ndarray, slots: Slots) -> Index:
@@ -171,29 +207,33 @@ def track_slots(
         return
     ready, r = found
     if ready is EVERY:
-        new, delta, perp = vc_new, slots.delta, slots.perp
+        new, turn = vc_new, slots.turn
     else:
-        new, delta, perp = vc_new[ready], slots.delta[ready], slots.perp[ready]
-    # Slot r = ξ_xy + R(ξ_θ) δ.
-    theta = new[:, 2]
-    turned = np.cos(theta)[:, None] * delta
-    turned += np.sin(theta)[:, None] * perp
-    target = turned + new[:, :2]
+        new, turn = vc_new[ready], slots.turn[ready]
+    # Slot r = ξ_xy + R(ξ_θ) δ, with R(θ) δ = e^{iθ} δ (complex, (n, 1)).
+    turned = np.exp(new[:, 2:3] * _I)
+    turned *= turn
+    target = turned.view(float) + new[:, :2]
     # Feed-forward ṙ = Δξ_xy/T + (Δξ_θ/T) J R δ, from the estimate's change over the last
-    # tick (none on its first tick).
+    # tick (none on its first tick); J R δ = i R δ.
     rate = new - inp.prev["vc"][r]
     wrap_angle(rate[:, 2], out=rate[:, 2])
     rate /= g.T
     own_every, own_ok = inp.own_known("vc")
     if not own_every:
         rate[~own_ok[r]] = 0.0
-    turn = rate[:, 2]
-    error = inp.hand[r] - target
-    error *= g.k_track
-    ux = rate[:, 0] - turn * turned[:, 1] - error[:, 0]
-    uy = rate[:, 1] + turn * turned[:, 0] - error[:, 1]
+    # u = ṙ − k_f (h − r)
+    u = inp.hand[r] - target
+    u *= -g.k_track
+    u += rate[:, :2]
+    spin = rate[:, 2:3] * _I
+    spin *= turned
+    complex_u = u.view(complex)  # u itself, (n, 1) complex
+    complex_u += spin
     c, s = inp.heading
-    command = hand_command(c[r], s[r], ux, uy, g.hand_distance, g.max_speed, g.max_rot_speed)
+    command = hand_command(
+        c[r], s[r], u[:, 0], u[:, 1], g.hand_distance, g.max_speed, g.max_rot_speed
+    )
     out.drive(r, command, target)
 
 
