@@ -443,12 +443,12 @@ class TickInput:
         product. Not cached (wrap it in `once` to share it)."""
         n = len(values)
         flat = values if values.ndim == 2 else values.reshape(n, -1)
-        k = flat.shape[1]
         ok = np.isfinite(flat)
-        if all_true(ok):  # the usual case: each robot counts every robot it hears
+        if np.count_nonzero(ok) == ok.size:  # usual: each robot counts every robot it hears
             total = self.topology.operator.dot(flat)
             total = total if flat is values else total.reshape(values.shape)
             return Heard(True, every_row(n), total, self.topology.degree)
+        k = flat.shape[1]
         finite = ok.all(axis=1)
         # One product for the sums and the count: the values beside a column of flags.
         both = np.empty((n, k + 1))
@@ -532,6 +532,14 @@ class TickInput:
         return np.bincount(i, weights=d, minlength=self.n)[rows]
 
 
+@lru_cache(maxsize=64)
+def _no_targets(n: int) -> np.ndarray:
+    """(n, 2) NaNs, read-only: copied for each tick's targets (cheaper than filling)."""
+    targets = np.full((n, 2), np.nan)
+    targets.flags.writeable = False
+    return targets
+
+
 @dataclass
 class TickOutput:
     """What the controllers produce for one tick; rows not written stay idle (0, 0)."""
@@ -561,9 +569,7 @@ class TickOutput:
     @classmethod
     def idle(cls, n: int, prev: Messages) -> TickOutput:
         """Every robot idle, next messages equal to `prev` (which this publishes)."""
-        target = np.empty((n, 2))
-        target.fill(np.nan)
-        return cls(np.zeros(n), np.zeros(n), target, prev.copy())
+        return cls(np.zeros(n), np.zeros(n), _no_targets(n).copy(), prev.copy())
 
 
 class PlanCache(Generic[_V]):

@@ -27,6 +27,7 @@ from controllers.base import (
     TickInput,
     TickOutput,
     all_finite,
+    all_true,
     as_index,
     finite_rows,
     where_all,
@@ -61,11 +62,11 @@ def _angles_close(inp: TickInput) -> bool:
 
     def compute() -> bool:
         theta = inp.delivered["vc"][:, 2]
-        high, low = np.maximum.reduce(theta), np.minimum.reduce(theta)
         if inp.delivered is not inp.prev:  # delayed: the own headings are others
-            own = inp.prev["vc"][:, 2]
-            high, low = max(high, np.maximum.reduce(own)), min(low, np.minimum.reduce(own))
-        return bool(high - low < np.pi)
+            theta = np.concatenate((theta, inp.prev["vc"][:, 2]))
+        theta = theta.copy()
+        theta.sort()  # NaNs last; cheaper than a maximum and a minimum on a few robots
+        return bool(theta[-1] - theta[0] < np.pi)
 
     return inp.once(("consensus", "close"), compute)
 
@@ -100,8 +101,8 @@ def consensus_update(inp: TickInput, rows: Index, beta: float | None) -> np.ndar
     g = inp.gains
     tg = g.T * g.gamma
     own = inp.prev["vc"][rows]
-    own_every, own_ok = inp.own_known("vc")
     heard = inp.heard("vc")
+    own_every, own_ok = inp.own_known("vc")
     total, count = heard.total[rows], heard.count[rows]
     topology = inp.topology
     if own_every and heard.all_finite and topology.everyone_hears:
@@ -186,7 +187,7 @@ _I = np.array(1j)
 
 def _ready(vc_new: np.ndarray, slots: Slots) -> Index:
     """Rows with both a finite new estimate and a slot (EVERY when all have)."""
-    if all_finite(vc_new):
+    if all_true(np.isfinite(vc_new)):
         return slots.ready
     known = finite_rows(vc_new)
     return known if slots.ready is EVERY else known & slots.ready
@@ -217,7 +218,8 @@ def track_slots(
     # Feed-forward ṙ = Δξ_xy/T + (Δξ_θ/T) J R δ, from the estimate's change over the last
     # tick (none on its first tick); J R δ = i R δ.
     rate = new - inp.prev["vc"][r]
-    wrap_angle(rate[:, 2], out=rate[:, 2])
+    turn_rate = rate[:, 2]
+    wrap_angle(turn_rate, out=turn_rate)
     rate /= g.T
     own_every, own_ok = inp.own_known("vc")
     if not own_every:

@@ -91,9 +91,10 @@ class Team:
             delivered,
         )
         out = TickOutput.idle(self.n, prev)
-        out.next["pose"] = pose
-        out.next.adopt("hand", inp.hand)
-        out.next["velocity"] = velocity
+        sent = out.next
+        sent.adopt("pose", pose.copy())  # copies the caller's arrays, made for the field
+        sent.adopt("hand", inp.hand)
+        sent.adopt("velocity", velocity.copy())
         for family, rows in self._family_rows(codes):
             family.step(rows, inp, out)
         out.next.publish()  # what the robots sent: read-only from here on
