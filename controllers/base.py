@@ -421,7 +421,11 @@ class TickInput:
         """Field `name` (N, k) of the delivered messages as the neighbours heard it: which
         robots published a finite value, and the sum and number of those each robot heard.
         Computed once a tick, whoever asks first; shared, so not to be modified."""
-        return self.once(("heard", name), lambda: self.heard_of(self.delivered[name]))
+        key = ("heard", name)
+        heard = self._memo.get(key)  # `once`, without its calls: several callers a tick
+        if heard is None:
+            heard = self._memo[key] = self.heard_of(self.delivered[name])
+        return heard
 
     def own_known(self, name: str) -> tuple[bool, np.ndarray]:
         """(every robot's own last `name` is finite, which robots' are), from `prev` (own

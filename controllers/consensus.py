@@ -183,6 +183,8 @@ class Slots(NamedTuple):
 
 _I = np.array(1j)
 """i as a 0-d array (cheaper as an operand than a Python complex)."""
+_QUARTER = np.array([0.0, np.pi / 2])
+"""Phases whose cosines are cos θ and sin θ."""
 
 
 def _ready(vc_new: np.ndarray, slots: Slots) -> Index:
@@ -211,8 +213,9 @@ def track_slots(
         new, turn = vc_new, slots.turn
     else:
         new, turn = vc_new[ready], slots.turn[ready]
-    # Slot r = ξ_xy + R(ξ_θ) δ, with R(θ) δ = e^{iθ} δ (complex, (n, 1)).
-    turned = np.exp(new[:, 2:3] * _I)
+    # Slot r = ξ_xy + R(ξ_θ) δ, with R(θ) δ = e^{iθ} δ (complex, (n, 1)): e^{iθ} as the
+    # complex view of (cos θ, cos(θ − π/2)), one call where np.exp(iθ) takes two.
+    turned = np.cos(new[:, 2:3] - _QUARTER).view(complex)
     turned *= turn
     target = turned.view(float) + new[:, :2]
     # Feed-forward ṙ = Δξ_xy/T + (Δξ_θ/T) J R δ, from the estimate's change over the last
