@@ -232,17 +232,18 @@ class Messages:
         are published; a read-only one (published already) stays shared, copied if indexed."""
         if self._published:
             raise ValueError("published messages are read-only")
-        old = self._arrays[name]
+        arrays, shared = self._arrays, self._shared
+        old = arrays[name]
         if array.shape != old.shape or array.dtype != old.dtype:
             raise ValueError(f"field {name!r} takes {old.shape} {old.dtype}, not {array.shape}")
         if array.flags.writeable:
-            if name in self._shared:
-                self._shared.discard(name)
+            if name in shared:
+                shared.discard(name)
                 self._own.append(name)
-        elif name not in self._shared:
-            self._shared.add(name)
+        elif name not in shared:
+            shared.add(name)
             self._own.remove(name)
-        self._arrays[name] = array
+        arrays[name] = array
 
     def set_rows(self, name: str, rows: Index, values: np.ndarray, adopt: bool = False) -> None:
         """`self[name][rows] = values`; for every row (EVERY) without first copying the
@@ -431,7 +432,7 @@ class TickInput:
         """(every robot's own last `name` is finite, which robots' are), from `prev` (own
         memory, never delayed). Without a delay these are `heard(name)`'s, computed once."""
         if self.delivered is self.prev:
-            heard = self.heard(name)
+            heard = self._memo.get(("heard", name)) or self.heard(name)
             return heard.all_finite, heard.finite
 
         def compute() -> tuple[bool, np.ndarray]:

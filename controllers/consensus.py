@@ -201,8 +201,9 @@ def track_slots(
     """Drive the hand points of `rows` to their slots about their own VC estimate.
 
     `rows`: robot indices, an index array or a slice (`as_index`); `vc_new`: one row each.
-    On a few robots the cost is the number of numpy calls: whole (n, 2) arrays where one
-    call does the work of two on columns, 1-D columns elsewhere (cheaper than broadcasting).
+    On a few robots the cost is the number of numpy calls: the slot's turn R(θ) δ and the
+    feed-forward's quarter turn J R δ are complex products on (n, 1) complex views of the
+    (n, 2) float arrays, one call each where the columns take four or more.
     """
     g = inp.gains
     found = rows_at(inp.n, rows, _ready(vc_new, slots))
