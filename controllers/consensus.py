@@ -86,9 +86,10 @@ def _change_sum(inp: TickInput) -> np.ndarray:
 
 def _step_gains(
     inverse: np.ndarray, tg: float, beta: float | None
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """(Tγ/η_i, β/η_i) as columns, from 1/η_i: the weights of the neighbours' sums."""
-    return inverse * tg, (None if beta is None else inverse * beta)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(1 − Tγ as a 0-d array, Tγ/η_i and β/η_i as columns), from 1/η_i: the weights of a
+    robot's own estimate and of the neighbours' sums."""
+    return np.array(1.0 - tg), inverse * tg, (None if beta is None else inverse * beta)
 
 
 def consensus_update(inp: TickInput, rows: Index, beta: float | None) -> np.ndarray:
@@ -107,7 +108,7 @@ def consensus_update(inp: TickInput, rows: Index, beta: float | None) -> np.ndar
     topology = inp.topology
     if own_every and heard.all_finite and topology.everyone_hears:
         update = EVERY  # every estimate known, every robot hears one: nothing to mask
-        gain, change_gain = topology.once(
+        keep, gain, change_gain = topology.once(
             ("consensus", tg, beta),
             lambda: _step_gains(1.0 / topology.degree[:, None], tg, beta),
         )
@@ -116,12 +117,12 @@ def consensus_update(inp: TickInput, rows: Index, beta: float | None) -> np.ndar
     else:
         informed = count > 0
         update = where_all(informed if own_every else informed & own_ok[rows])
-        gain, change_gain = _step_gains(1.0 / np.maximum(count, 1.0)[:, None], tg, beta)
+        keep, gain, change_gain = _step_gains(1.0 / np.maximum(count, 1.0)[:, None], tg, beta)
     # Every row at once; rows with no update (uninformed, or no estimate yet) are replaced
     # below. ξ_i + (Tγ/η_i) Σ_j a_ij (ξ_j ⊖ ξ_i) = (1 − Tγ) ξ_i + (Tγ/η_i) Σ_j a_ij ξ_j, the
     # angle part wrapped per pair unless no pair needs it; uninformed neighbours (NaN
     # estimates) contribute nothing: they are not counted.
-    new = own * (1.0 - tg)
+    new = own * keep
     new += total * gain
     if not _angles_close(inp):
         new[:, 2] = own[:, 2] + gain[:, 0] * _angle_sum(inp)[rows]
