@@ -151,9 +151,9 @@ class Heard(NamedTuple):
     """How many neighbours those are, for every robot i."""
 
 
-@dataclass(frozen=True)
-class Reference:
-    """What the path planner publishes to leaders for one tick."""
+class Reference(NamedTuple):
+    """What the path planner publishes to leaders for one tick (immutable; built every
+    tick, and a tuple builds in a third of a frozen dataclass's time)."""
 
     vc: np.ndarray
     """Virtual centre pose (x, y, theta); theta unwrapped (continuous)."""

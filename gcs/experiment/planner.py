@@ -94,6 +94,7 @@ class Planner:
         self._osc_start = 0.0
         self._osc_co: tuple[float, ...] | None = None
         self._alpha = np.zeros(2)
+        self._osc_still: np.ndarray | None = None
 
     def sample(self) -> PlannerSample:
         """The sample for the next tick (t = kT), then advance."""
@@ -107,7 +108,9 @@ class Planner:
         if self._theta is not None:  # unwrap: the nearest turn to the last heading
             pose[2] = self._theta + math.remainder(pose[2] - self._theta, math.tau)
         self._theta = float(pose[2])
-        osc = oscillator_state(self._osc_co, t - self._osc_start)
+        osc = self._osc_still
+        if osc is None:
+            osc = oscillator_state(self._osc_co, t - self._osc_start)
         self._k += 1
         ref = Reference(
             vc=pose,
@@ -131,6 +134,9 @@ class Planner:
         if stage.co != self._osc_co:
             self._osc_co, self._osc_start = stage.co, t
             self._alpha = _read_only(np.array(stage.co[4:6], dtype=float))
+            # No speed and no gain (every stage without oscillators): it stays where it is.
+            still = not any(stage.co[2:])
+            self._osc_still = _read_only(oscillator_state(stage.co, 0.0)) if still else None
 
     def _next_shape(self) -> np.ndarray:
         """(a, b, poe, shift) for this tick, then one limiter step. Shared and read-only:

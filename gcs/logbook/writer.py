@@ -17,7 +17,6 @@ import os
 import select
 import subprocess
 import sys
-import threading
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -266,14 +265,27 @@ class FormatWorker:
         assert proc.stdin is not None
         with contextlib.suppress(OSError):
             proc.stdin.close()
-        # A blocking wait returns the moment the child exits (`wait(timeout)` polls with
-        # sleeps of up to 50 ms); the timer kills a child that hangs.
-        killer = threading.Timer(timeout, proc.kill)
-        killer.start()
+        _wait_or_kill(proc, timeout)
+
+
+def _wait_or_kill(proc: subprocess.Popen, timeout: float) -> None:
+    """Wait for `proc` to exit, killing it after `timeout` seconds. A pidfd wakes the wait
+    the moment it exits (`Popen.wait(timeout)` polls with sleeps of up to 50 ms)."""
+    try:
+        fd = os.pidfd_open(proc.pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3: the polling wait
         try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
             proc.wait()
-        finally:
-            killer.cancel()
+        return
+    try:
+        if not select.select([fd], [], [], timeout)[0]:
+            proc.kill()
+    finally:
+        os.close(fd)
+    proc.wait()
 
 
 PIPE_BYTES = 1 << 20

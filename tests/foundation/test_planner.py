@@ -1,6 +1,7 @@
 """The path planner: paths, the 10-s stage schedule and the rate limiter of thesis §3.3.2."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -86,3 +87,15 @@ def test_oscillator_reference_is_exact_with_one_over_root_alpha():
     assert np.allclose(osc[:, 1], 0.1 / w * np.sin(w * t))
     radius = np.hypot(osc[:, 0], osc[:, 1])
     assert radius.min() > 1.499 and radius.max() < 1.508
+
+
+def test_a_still_reference_oscillator_is_published_as_it_starts():
+    """CO with no speed and no gain (what stages without oscillators carry): every tick
+    publishes the start values, shared read-only."""
+    exp = read_edf(example_path("chapter2"))
+    exp.stages = [replace(s, co=(0.4, -0.2, 0.0, 0.0, 0.0, 0.0)) for s in exp.stages]
+    planner = Planner(exp)
+    samples = [planner.sample() for _ in range(120)]
+    assert all(s.reference.oscillator.tolist() == [0.4, -0.2, 0.0, 0.0] for s in samples)
+    with pytest.raises(ValueError):
+        samples[-1].reference.oscillator[0] = 1.0
