@@ -45,7 +45,7 @@ STAGES = [
     ("agents", Team, "tick"),
     ("command", Fleet, "command"),
     ("log rows", Runner, "_robot_rows"),
-    ("logs", TeamLogWriter, "write_block"),
+    ("logs", TeamLogWriter, "commit"),
     ("world", Fleet, "advance"),
 ]
 

@@ -153,6 +153,15 @@ class TeamLogWriter:
 
     def write_block(self, block: np.ndarray) -> None:
         self._buffer[self._count] = block
+        self.commit()
+
+    def next_block(self) -> np.ndarray:
+        """The next tick's (robots, columns) block of the buffer, to be filled in place and
+        then `commit`ted: a caller that assembles its rows anyway saves the copy."""
+        return self._buffer[self._count]
+
+    def commit(self) -> None:
+        """Take the block of `next_block` as written."""
         self._count += 1
         if _due(self._count, self._limit, self._last_flush, self.flush_interval):
             self.flush()

@@ -218,11 +218,11 @@ class Runner:
         all_run = len(self.rows) == self.n
         self._log_rows = EVERY if all_run else self.rows  # a view beats a gather
         self._team_rows = np.empty((self.n, len(ROBOT_COLUMNS)))
-        """Every robot's log line of the tick; the running robots' rows are logged."""
+        """Every robot's log line of the tick when not all run; the running robots' rows
+        are logged."""
         self._codes_logged: np.ndarray | None = None
         self._stage_logged = 0
         self._code_pair = np.zeros((self.n, 2))
-        self._planner_line = np.empty((1, len(PLANNER_COLUMNS)))
         self._codes_stage = None
         self._codes_now = np.zeros(0, dtype=int)
         if not 0.0 <= config.bus_delay < float("inf"):
@@ -326,8 +326,10 @@ class Runner:
                     sample.t, links_now, codes, pose, vel, sample.reference, sample.stage_started
                 )
                 fleet.command(out.v, out.omega)
-                robot_log.write_block(self._robot_rows(sample, codes, pose, vel, true, out))
-                planner_log.write_block(self._planner_row(sample))
+                self._robot_rows(robot_log.next_block(), sample, codes, pose, vel, true, out)
+                robot_log.commit()
+                self._planner_row(planner_log.next_block()[0], sample)
+                planner_log.commit()
                 if cfg.on_tick is not None:
                     cfg.on_tick(self._snapshot(sample, codes, pose, true, vel, out, fleet))
                 if self.realtime:
@@ -344,12 +346,12 @@ class Runner:
             self._close_logs(robot_log, planner_log)
         return self._result(sample, out, done * period, time.monotonic() - wall_start, stopped)
 
-    def _robot_rows(self, sample, codes, pose, vel, true, out) -> np.ndarray:
-        """This tick's lines of the robot logs, one row per running robot (ROBOT_COLUMNS),
-        joined by one `concatenate` into one reused array (the log writer copies it): on a
-        few robots each numpy call costs the same whatever its size, so one call, not 14."""
+    def _robot_rows(self, block, sample, codes, pose, vel, true, out) -> None:
+        """Fill `block` with this tick's lines of the robot logs, one row per running robot
+        (ROBOT_COLUMNS), joined by one `concatenate`: on a few robots each numpy call costs
+        the same whatever its size, so one call, not 14."""
         msg = out.next
-        team = self._team_rows
+        team = block if self._log_rows is EVERY else self._team_rows
         team[:, 0] = sample.t
         np.concatenate(
             (
@@ -369,7 +371,8 @@ class Runner:
             axis=1,
             out=team[:, 1:],
         )
-        return team if self._log_rows is EVERY else team[self._log_rows]
+        if team is not block:
+            block[:] = team[self._log_rows]
 
     def _code_columns(self, codes: np.ndarray, stage: int) -> np.ndarray:
         """The (code, stage) columns of the robot logs, kept while the stage holds."""
@@ -387,13 +390,11 @@ class Runner:
             self._codes_stage, self._codes_now = stage, codes
         return self._codes_now
 
-    def _planner_row(self, sample: PlannerSample) -> np.ndarray:
-        """This tick's planner log line (1, PLANNER_COLUMNS), filled into one reused array."""
+    def _planner_row(self, row: np.ndarray, sample: PlannerSample) -> None:
+        """Fill `row` with this tick's planner log line (PLANNER_COLUMNS)."""
         ref = sample.reference
-        row = self._planner_line[0]
         row[0], row[1] = sample.t, sample.stage_number
         row[2:5], row[5:8], row[8:12], row[12:16] = ref.vc, ref.vc_rate, ref.shape, ref.oscillator
-        return self._planner_line
 
     def _snapshot(self, sample, codes, pose, true, vel, out, fleet) -> TickSnapshot:
         msg = out.next
