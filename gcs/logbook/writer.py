@@ -123,9 +123,9 @@ class LogWriter:
 class TeamLogWriter:
     """One log file per robot, fed one (robots, columns) block per tick.
 
-    Blocks are copied into a preallocated (ticks, robots, columns) buffer and formatted per
-    file at flush time, so a tick costs one array copy whatever the team size; files still
-    only ever receive whole lines.
+    Blocks are copied (or, through `next_block`, written) into a preallocated (ticks, robots,
+    columns) buffer and formatted per file at flush time, so a tick costs at most one array
+    copy whatever the team size; files still only ever receive whole lines.
     """
 
     def __init__(
@@ -270,11 +270,12 @@ class FormatWorker:
         if self._proc is None:
             return
         proc, self._proc = self._proc, None
-        self.pump(deadline=time.monotonic() + timeout)
+        deadline = time.monotonic() + timeout
+        self.pump(deadline)
         assert proc.stdin is not None
         with contextlib.suppress(OSError):
             proc.stdin.close()
-        _wait_or_kill(proc, timeout)
+        _wait_or_kill(proc, max(deadline - time.monotonic(), 0.0))
 
 
 def _wait_or_kill(proc: subprocess.Popen, timeout: float) -> None:

@@ -274,7 +274,7 @@ class Runner:
         robots = TeamLogWriter(
             [self.run_dir / f"robot{r + 1}.txt" for r in self.rows], ROBOT_COLUMNS, comments
         )
-        # One file fed one row per tick: the team writer's preallocated buffer costs a copy.
+        # One file fed one row per tick, written in place into the team writer's buffer.
         planner = TeamLogWriter([self.run_dir / "planner.txt"], PLANNER_COLUMNS, comments)
         self._log_worker = FormatWorker([*robots.files, *planner.files])
         robots.use_worker(self._log_worker)
