@@ -432,7 +432,7 @@ class TickInput:
         """(every robot's own last `name` is finite, which robots' are), from `prev` (own
         memory, never delayed). Without a delay these are `heard(name)`'s, computed once."""
         if self.delivered is self.prev:
-            heard = self._memo.get(("heard", name)) or self.heard(name)
+            heard = self.heard(name)
             return heard.all_finite, heard.finite
 
         def compute() -> tuple[bool, np.ndarray]:

@@ -774,7 +774,7 @@ class World:
         the true poses gathered once for both."""
         true = self.true_poses()
         odo = self._odometry_from(true)
-        return (odo.copy() if odo is true else odo), self._vel.copy(), true
+        return (odo.copy() if odo is true else odo), self.velocities(), true
 
     def odometry(self) -> np.ndarray:
         """(N, 3) dead-reckoned x, y, theta."""
