@@ -23,6 +23,7 @@ from textual.widgets import Button, DataTable, Input, Label, Select, Static
 from gcs.tui.model import LINK_LOST_AGE, Console
 from gcs.tui.screens.dialogs import ConfirmScreen, FormScreen, MessageScreen
 from gcs.tui.widgets.plots import LinePlot
+from gcs.tui.widgets.tables import ThumbSyncedTable
 
 FIELDS = [
     ("alt", "altitude m"),
@@ -346,7 +347,7 @@ class UavPane(Vertical):
             yield DataTable(id="uav-telemetry", cursor_type="none")
             with Vertical(id="uav-side"):
                 yield LinePlot(title="alt m / airspeed m/s", id="uav-plot")
-                yield DataTable(id="uav-commands", cursor_type="none")
+                yield ThumbSyncedTable(id="uav-commands", cursor_type="none")
                 yield Static("", id="uav-status")
                 yield RcPanel(id="uav-rc")
 
