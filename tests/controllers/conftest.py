@@ -135,3 +135,30 @@ def lockstep():
 @pytest.fixture
 def make_ref():
     return make_reference
+
+
+def load_uncompiled_quarter():
+    """`controllers/ellipse_quarter.py` loaded from its source as a separate module, so
+    uncompiled even where the install compiled it: the form whose globals (`_ellipeinc`,
+    `_solve`) a test can replace."""
+    import importlib.util
+    from pathlib import Path
+
+    import controllers
+
+    source = Path(controllers.__file__).with_name("ellipse_quarter.py")
+    spec = importlib.util.spec_from_file_location("ellipse_quarter_uncompiled", source)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert not module.COMPILED
+    return module
+
+
+@pytest.fixture
+def uncompiled_quarter(monkeypatch):
+    """`controllers.ellipse` running on the uncompiled quarter solver for this test."""
+    import controllers.ellipse
+
+    module = load_uncompiled_quarter()
+    monkeypatch.setattr(controllers.ellipse, "ellipse_quarter", module)
+    return module

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from scipy.special import ellipe, ellipeinc, ellipj, ellipk
 
 import controllers.ellipse as ellipse
+from controllers import ellipse_quarter
 from controllers.ellipse import (
     angle_at_arc,
     arc_length,
@@ -147,22 +148,22 @@ def test_degenerate_sizes():
 
 
 @pytest.mark.parametrize("ratio", [1.0001, 1.5, 2, 3, 5, 10, 20, 30])
-def test_one_ellipeinc_call_for_aspect_ratios_up_to_30(monkeypatch, ratio):
+def test_one_ellipeinc_call_for_aspect_ratios_up_to_30(monkeypatch, uncompiled_quarter, ratio):
     """The a-priori bound accepts every target after its first evaluation (b/a >= 1/30):
     as many `ellipeinc` calls as targets that go to the solver."""
     calls, targets = [], []
-    refine = ellipse._refine
+    solve = uncompiled_quarter._solve
 
     def counting(phi, m):
         calls.append(phi)
         return ellipeinc(phi, m)
 
-    def recording(phis, todo, *args):
-        targets.extend(todo)
-        return refine(phis, todo, *args)
+    def recording(e, *args):
+        targets.append(e)
+        return solve(e, *args)
 
-    monkeypatch.setattr(ellipse, "_ellipeinc", counting)
-    monkeypatch.setattr(ellipse, "_refine", recording)
+    monkeypatch.setattr(uncompiled_quarter, "_ellipeinc", counting)
+    monkeypatch.setattr(uncompiled_quarter, "_solve", recording)
     for m in range(1, 51):
         for a, b in ((2.0, 2.0 / ratio), (2.0 / ratio, 2.0)):
             for shift in (0.0, 0.37):
@@ -172,8 +173,8 @@ def test_one_ellipeinc_call_for_aspect_ratios_up_to_30(monkeypatch, ratio):
                 assert len(calls) == len(targets), (a, b, m, shift, calls)
 
 
-def test_circle_needs_no_integral(monkeypatch):
-    monkeypatch.setattr(ellipse, "_ellipeinc", None)  # would raise if called
+def test_circle_needs_no_integral(monkeypatch, uncompiled_quarter):
+    monkeypatch.setattr(uncompiled_quarter, "_ellipeinc", None)  # would raise if called
     pts = ellipse_points_uncached(1.5, 1.5, 7, 0.2)
     np.testing.assert_allclose(np.hypot(*pts.T), 1.5, rtol=1e-15)
 
@@ -189,7 +190,7 @@ def ellipeinc_median(phi: float, m: float) -> float:
 
 def nodes_for(ratio: float):
     m = 1.0 - ratio**2
-    return m, ellipse._jacobi_nodes(np.sqrt(1.0 - m), m, float(ellipe(m)))
+    return m, ellipse_quarter.jacobi_nodes(np.sqrt(1.0 - m), m, float(ellipe(m)))
 
 
 @pytest.mark.parametrize("ratio", [1.0, 0.9, 0.5, 0.2, 0.1, 1 / 30, 1e-3, 1e-4])
@@ -220,7 +221,7 @@ def test_jacobi_nodes_stay_consistent_when_flat(ratio):
 RATIOS = np.logspace(-8, 0, 97)[:-1]
 
 
-def test_wrong_ellipeinc_values_at_jacobi_points_do_no_harm(monkeypatch):
+def test_wrong_ellipeinc_values_at_jacobi_points_do_no_harm(monkeypatch, uncompiled_quarter):
     """Every node's E as a target (the near-circle layouts hit them exactly) and targets one
     float beside it, with an ellipeinc that is 0.25 off at every node: still exact."""
     node_phis: set[float] = set()
@@ -236,29 +237,29 @@ def test_wrong_ellipeinc_values_at_jacobi_points_do_no_harm(monkeypatch):
     def wrong_at_nodes(phi, m):
         return float(ellipeinc(phi, m)) + (0.25 if phi in node_phis else 0.0)
 
-    monkeypatch.setattr(ellipse, "_ellipeinc", wrong_at_nodes)
+    monkeypatch.setattr(uncompiled_quarter, "_ellipeinc", wrong_at_nodes)
     for q, z in cases:
         (phi,) = q.angles([z])
         assert ellipeinc_median(phi, q.m) == pytest.approx(z * q.eq, rel=0, abs=1e-14)
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_a_wrong_value_at_the_start_is_detected_and_stepped_around(monkeypatch, sign):
+def test_a_wrong_value_at_the_start_is_detected_and_stepped_around(
+    monkeypatch, uncompiled_quarter, sign
+):
     """If ellipeinc is wrong exactly at a start (as scipy's is at single floats), the value
     falls outside the bracket's known E values: the solver moves one float and goes on."""
     rng = np.random.default_rng(4)
     cases = []
     for ratio in (0.9, 0.5, 0.2, 0.05, 1e-3):
-        m, nodes = nodes_for(ratio)
         q = ellipse._Quarter(1.0, ratio)
-        quintic = q.kp < ellipse._QUINTIC_BELOW
-        cases += [(q, z, ellipse._start(z * q.eq, nodes, q.m, quintic)[0]) for z in rng.random(20)]
+        cases += [(q, z, ellipse_quarter.start(z * q.eq, q.kp, q.m, q.eq)) for z in rng.random(20)]
     starts = {start for *_, start in cases}
 
     def wrong_at_starts(phi, m):
         return float(ellipeinc(phi, m)) + (sign * 0.25 if phi in starts else 0.0)
 
-    monkeypatch.setattr(ellipse, "_ellipeinc", wrong_at_starts)
+    monkeypatch.setattr(uncompiled_quarter, "_ellipeinc", wrong_at_starts)
     for q, z, _ in cases:
         (phi,) = q.angles([z])
         assert ellipeinc_median(phi, q.m) == pytest.approx(z * q.eq, rel=0, abs=1e-14)
