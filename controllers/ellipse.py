@@ -44,9 +44,8 @@ inherits them.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from functools import lru_cache
-from math import isfinite, pi, sqrt
+from math import isfinite, pi
 
 import numpy as np
 from scipy.special import cython_special, ellipe, ellipeinc
@@ -67,7 +66,8 @@ def perimeter(a: float, b: float) -> float:
     big, small = max(a, b), min(a, b)
     if big == 0.0:
         return 0.0
-    return 4.0 * big * _ellipe(1.0 - (small / big) ** 2)
+    r = small / big
+    return 4.0 * big * _ellipe(1.0 - r * r)
 
 
 def arc_length(t: np.ndarray, a: float, b: float) -> np.ndarray:
@@ -77,54 +77,21 @@ def arc_length(t: np.ndarray, a: float, b: float) -> np.ndarray:
     if max(a, b) == 0.0:
         return np.zeros_like(t)
     if a >= b:
-        m = 1.0 - (b / a) ** 2
+        r = b / a
+        m = 1.0 - r * r  # as `perimeter` and `ellipse_quarter.Quarter` round it
         return a * (ellipe(m) - ellipeinc(np.pi / 2 - t, m))
-    m = 1.0 - (a / b) ** 2
+    r = a / b
+    m = 1.0 - r * r
     return b * ellipeinc(t, m)
 
 
 # --- arc targets <-> quarter problems ------------------------------------------------------
-class _Quarter:
-    """The ellipse as its first quarter: |a| >= |b| or not, the larger semi-axis, k', m, E(m).
-
-    A target's reduced z is the fraction of the quarter arc E(m) measured in φ: from the +y
-    vertex for a >= b (φ = π/2 − t), from the +x vertex for a < b (φ = t)."""
-
-    __slots__ = ("a_major", "big", "kp", "m", "eq")
-
-    def __init__(self, a: float, b: float) -> None:
-        self.a_major = a >= b
-        self.big, small = (a, b) if self.a_major else (b, a)
-        self.m = 1.0 - (small / self.big) ** 2  # as `perimeter` and `arc_length` round it
-        self.kp = sqrt(1.0 - self.m)  # k' of that m: the nodes then match ellipeinc(., m)
-        self.eq = _ellipe(self.m)
-
-    def reduce(self, f: float) -> tuple[int, float]:
-        """(quadrant, z) of the target at fraction f in [0, 1] of the perimeter."""
-        return ellipse_quarter.reduce_fraction(f, self.a_major)
-
-    def angles(self, zs: Sequence[float], tol: float = 1e-14) -> list[float]:
-        """φ for each reduced target, to |Δs| <= tol·P."""
-        return ellipse_quarter.quarter_angles(zs, self.kp, self.m, self.eq, 4.0 * tol * self.eq)
-
-    def points(
-        self,
-        zs: Sequence[float],
-        which: Sequence[int],
-        quadrants: Sequence[int],
-        a: float,
-        b: float,
-    ) -> np.ndarray:
-        """Point k (an (n, 2) array) is the solution of zs[which[k]] in quadrants[k]."""
-        return ellipse_quarter.points(self.angles(zs), which, quadrants, a, b, self.a_major)
-
-
 @lru_cache(maxsize=256)
 def _symmetric_layout(
     m: int, a_major: bool
 ) -> tuple[tuple[float, ...], tuple[int, ...], tuple[int, ...]]:
     """shift = 0: the distinct reduced targets z, and per point the index of its z and its
-    quadrant (see `_Quarter.points`).
+    quadrant (see `ellipse_quarter.Quarter.points`).
 
     The targets are the exact fractions (2k + o)/2m of the perimeter (o = 1 for even m > 2),
     reduced in integers, so mirror images coincide exactly. The layout depends on m alone,
@@ -157,7 +124,7 @@ def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-14) -> np.nd
     p = perimeter(a, b)
     if p == 0.0:
         return np.zeros_like(s)
-    quarter = _Quarter(a, b)
+    quarter = ellipse_quarter.Quarter(a, b)
     with np.errstate(invalid="ignore"):  # s = ±inf: NaN, as before
         fractions = (np.mod(s, p).ravel() / p).tolist()
     reduced = [quarter.reduce(f) for f in fractions]
@@ -198,27 +165,10 @@ def ellipse_points_uncached(a: float, b: float, m: int, shift: float = 0.0) -> n
         return np.full((m, 2), np.nan)
     if a == 0.0 and b == 0.0:
         return np.zeros((m, 2))
-    quarter = _Quarter(abs(a), abs(b))
+    quarter = ellipse_quarter.Quarter(abs(a), abs(b))
     if shift == 0.0:
         return quarter.points(*_symmetric_layout(m, quarter.a_major), a, b)
-    return _shifted_points(quarter, a, b, m, shift)
-
-
-def _shifted_points(quarter: _Quarter, a: float, b: float, m: int, shift: float) -> np.ndarray:
-    """Points for shift != 0: no mirror symmetry left, but for even m the point half the
-    perimeter on (t + π) is minus the point at t, so only the first half is solved."""
-    p = 4.0 * quarter.big * quarter.eq
-    spacing = p / m
-    s0 = shift + (0.0 if (m % 2 == 1 or m == 2) else 0.5 * spacing)
-    solved = m // 2 if m % 2 == 0 else m
-    reduced = [quarter.reduce(((s0 + spacing * k) % p) / p) for k in range(solved)]
-    zs = [z for _, z in reduced]
-    quadrants = [q for q, _ in reduced]
-    which = list(range(solved))
-    if solved < m:  # the second half: the same targets, two quadrants on
-        which += which
-        quadrants += [(q + 2) % 4 for q in quadrants]
-    return quarter.points(zs, which, quadrants, a, b)
+    return quarter.shifted_points(a, b, m, shift)
 
 
 def ellipse_slots(a: float, b: float, poe: int | float, n: int, shift: float = 0.0) -> np.ndarray:

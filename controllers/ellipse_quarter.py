@@ -39,8 +39,10 @@ import numpy as np
 from cython.cimports.libc.math import asin, atan2, cos, fabs, log, nextafter, sin, sqrt
 
 if cython.compiled:
+    from cython.cimports.scipy.special.cython_special import ellipe as _ellipe
     from cython.cimports.scipy.special.cython_special import ellipeinc as _ellipeinc
 else:
+    from scipy.special.cython_special import ellipe as _ellipe
     from scipy.special.cython_special import ellipeinc as _ellipeinc
 
 COMPILED: bool = cython.compiled
@@ -54,12 +56,126 @@ _HALF_PI: cython.double = 1.5707963267948966
 QUINTIC_BELOW: cython.double = 1.0 / 12.0
 
 
-def quarter_angles(
-    zs: Sequence[float], kp: float, m: float, eq: float, tol_e: float
-) -> list[float]:
-    """φ in [0, π/2] with E(φ | m) = z E(m) for each z in [0, 1], to |ΔE| <= tol_e.
+@cython.cclass
+class Quarter:
+    """The ellipse with semi-axes a, b >= 0 as its first quarter: whether a >= b, the larger
+    semi-axis `big`, the parameter m = 1 − (min/max)², k' = sqrt(1 − m) and E(m).
 
-    kp = sqrt(1 − m) = min/max of the semi-axes, eq = E(m)."""
+    A target at fraction f of the perimeter (counter-clockwise from the +x vertex) becomes a
+    quadrant and z, the fraction of the quarter arc E(m) measured in φ: from the +y vertex for
+    a >= b (φ = π/2 − t), from the +x vertex for a < b (φ = t)."""
+
+    a_major = cython.declare(cython.bint, visibility="readonly")
+    big = cython.declare(cython.double, visibility="readonly")
+    m = cython.declare(cython.double, visibility="readonly")
+    kp = cython.declare(cython.double, visibility="readonly")
+    eq = cython.declare(cython.double, visibility="readonly")
+
+    def __init__(self, a: cython.double, b: cython.double) -> None:
+        small: cython.double
+        self.a_major = a >= b
+        self.big, small = (a, b) if self.a_major else (b, a)
+        self.m = 1.0 - (small / self.big) * (small / self.big)  # as `ellipse.perimeter` has it
+        self.kp = sqrt(1.0 - self.m)  # k' of that m: the nodes then match ellipeinc(., m)
+        self.eq = _ellipe(self.m)
+
+    @cython.ccall
+    def reduce(self, f: cython.double) -> tuple[cython.int, cython.double]:
+        """(quadrant, z) of the target at fraction f in [0, 1] of the perimeter."""
+        f4: cython.double = 4.0 * f
+        if not f4 < 4.0:  # f == 1 after rounding (the start point), or NaN
+            return 0, f if f != f else 1.0 if self.a_major else 0.0
+        q: cython.int = cython.cast(cython.int, f4)
+        r: cython.double = f4 - q  # fraction of the quadrant's arc, counter-clockwise
+        x: cython.double = 1.0 - r if q % 2 else r  # ... from the x axis
+        return q, 1.0 - x if self.a_major else x
+
+    def angles(self, zs: Sequence[float], tol: float = 1e-14) -> list[float]:
+        """φ in [0, π/2] with E(φ | m) = z E(m) for each z in [0, 1], to |Δs| <= tol·P."""
+        return _angles(zs, self.kp, self.m, self.eq, 4.0 * tol * self.eq)
+
+    def points(
+        self,
+        zs: Sequence[float],
+        which: Sequence[int],
+        quadrants: Sequence[int],
+        a: float,
+        b: float,
+    ) -> np.ndarray:
+        """The points (len(which), 2): point k solves zs[which[k]] in quadrants[k] (0-3,
+        counter-clockwise from +x), (±X, ±Y) with (X, Y) = (a cos t, b sin t) at the quarter's
+        t. a and b keep their signs (a mirrored formation)."""
+        phis = self.angles(zs)
+        n: cython.Py_ssize_t = len(which)
+        out = np.empty((n, 2))
+        view: cython.double[:, ::1] = out
+        k: cython.Py_ssize_t
+        q: cython.int
+        phi: cython.double
+        sp: cython.double
+        cp: cython.double
+        x: cython.double
+        y: cython.double
+        for k in range(n):
+            phi = phis[which[k]]
+            sp, cp = (1.0, 0.0) if phi == _HALF_PI else (sin(phi), cos(phi))
+            x, y = (a * sp, b * cp) if self.a_major else (a * cp, b * sp)
+            q = quadrants[k]
+            view[k, 0] = -x if q == 1 or q == 2 else x
+            view[k, 1] = -y if q >= 2 else y
+        return out
+
+    def shifted_points(self, a: float, b: float, count: cython.int, shift: float) -> np.ndarray:
+        """The count positions on the ellipse for shift != 0 (see `ellipse.ellipse_points`):
+        no mirror symmetry is left, but for even count the point half the perimeter on
+        (t + π) is minus the point at t, so only the first half is solved."""
+        p: cython.double = 4.0 * self.big * self.eq
+        spacing: cython.double = p / count
+        s0: cython.double = shift + (0.0 if (count % 2 == 1 or count == 2) else 0.5 * spacing)
+        solved: cython.int = count // 2 if count % 2 == 0 else count
+        k: cython.int
+        q: cython.int
+        z: cython.double
+        zs = []
+        quadrants = []
+        for k in range(solved):
+            q, z = self.reduce(((s0 + spacing * k) % p) / p)
+            zs.append(z)
+            quadrants.append(q)
+        which = list(range(solved))
+        if solved < count:  # the second half: the same targets, two quadrants on
+            which += which
+            quadrants += [(q + 2) % 4 for q in quadrants]
+        return self.points(zs, which, quadrants, a, b)
+
+    def jacobi_nodes(self) -> tuple[tuple[float, ...], tuple[tuple[float, float, float], ...]]:
+        """E and (sn, cn, dn) at F(φ | m) = jK/8, j = 0..8 (see `_fill_nodes`; for tests)."""
+        es = cython.declare(cython.double[9])
+        sn = cython.declare(cython.double[9])
+        cn = cython.declare(cython.double[9])
+        dn = cython.declare(cython.double[9])
+        _fill_nodes(self.kp, self.m, self.eq, es, sn, cn, dn)
+        return tuple([es[j] for j in range(9)]), tuple([(sn[j], cn[j], dn[j]) for j in range(9)])
+
+    def start(self, e: float) -> float:
+        """The φ that `_solve` evaluates first for E(φ | m) = e (for tests)."""
+        es = cython.declare(cython.double[9])
+        sn = cython.declare(cython.double[9])
+        cn = cython.declare(cython.double[9])
+        dn = cython.declare(cython.double[9])
+        _fill_nodes(self.kp, self.m, self.eq, es, sn, cn, dn)
+        return _start(e, es, sn, cn, dn, self.m, self.kp < QUINTIC_BELOW)[0]
+
+
+@cython.cfunc
+def _angles(
+    zs: Sequence[float],
+    kp: cython.double,
+    m: cython.double,
+    eq: cython.double,
+    tol_e: cython.double,
+) -> list:
+    """φ in [0, π/2] with E(φ | m) = z E(m) for each z in [0, 1], to |ΔE| <= tol_e."""
     if m == 0.0:  # a circle: E(φ | 0) = φ
         return [_HALF_PI * z for z in zs]
     if m == 1.0:  # a segment (b = 0, or b/a below 1e-8): E(φ | 1) = sin φ, E(1) = 1
@@ -82,72 +198,6 @@ def quarter_angles(
         else:  # the vertices need no solve (NaN stays NaN)
             phis.append(0.0 if z <= 0.0 else _HALF_PI if z >= 1.0 else z)
     return phis
-
-
-@cython.ccall
-def reduce_fraction(f: cython.double, a_major: cython.bint) -> tuple[cython.int, cython.double]:
-    """(quadrant, z) of the target at fraction f in [0, 1] of the perimeter, counted
-    counter-clockwise from the +x vertex. z is the fraction of the quarter arc E(m) measured
-    in φ: from the +y vertex for a >= b (φ = π/2 − t), from the +x vertex for a < b (φ = t)."""
-    f4: cython.double = 4.0 * f
-    if not f4 < 4.0:  # f == 1 after rounding (the start point), or NaN
-        return 0, f if f != f else 1.0 if a_major else 0.0
-    q: cython.int = cython.cast(cython.int, f4)
-    r: cython.double = f4 - q  # fraction of the quadrant's arc, counter-clockwise
-    x: cython.double = 1.0 - r if q % 2 else r  # ... from the x axis
-    return q, 1.0 - x if a_major else x
-
-
-def points(
-    phis: Sequence[float],
-    which: Sequence[int],
-    quadrants: Sequence[int],
-    a: float,
-    b: float,
-    a_major: bool,
-) -> np.ndarray:
-    """The points (len(which), 2) of the quarter angles phis[which[k]] in quadrants[k] (0-3,
-    counter-clockwise from +x): (±X, ±Y), (X, Y) = (a cos t, b sin t) at the quarter's t."""
-    n: cython.Py_ssize_t = len(which)
-    out = np.empty((n, 2))
-    view: cython.double[:, ::1] = out
-    k: cython.Py_ssize_t
-    q: cython.int
-    phi: cython.double
-    sp: cython.double
-    cp: cython.double
-    x: cython.double
-    y: cython.double
-    for k in range(n):
-        phi = phis[which[k]]
-        sp, cp = (1.0, 0.0) if phi == _HALF_PI else (sin(phi), cos(phi))
-        x, y = (a * sp, b * cp) if a_major else (a * cp, b * sp)
-        q = quadrants[k]
-        view[k, 0] = -x if q == 1 or q == 2 else x
-        view[k, 1] = -y if q >= 2 else y
-    return out
-
-
-def jacobi_nodes(
-    kp: float, m: float, eq: float
-) -> tuple[tuple[float, ...], tuple[tuple[float, float, float], ...]]:
-    """E and (sn, cn, dn) at F(φ | m) = jK/8, j = 0..8, as tuples (see `_fill_nodes`)."""
-    es = cython.declare(cython.double[9])
-    sn = cython.declare(cython.double[9])
-    cn = cython.declare(cython.double[9])
-    dn = cython.declare(cython.double[9])
-    _fill_nodes(kp, m, eq, es, sn, cn, dn)
-    return tuple([es[j] for j in range(9)]), tuple([(sn[j], cn[j], dn[j]) for j in range(9)])
-
-
-def start(e: float, kp: float, m: float, eq: float) -> float:
-    """The start φ that `_solve` evaluates first for E(φ | m) = e (for tests)."""
-    es = cython.declare(cython.double[9])
-    sn = cython.declare(cython.double[9])
-    cn = cython.declare(cython.double[9])
-    dn = cython.declare(cython.double[9])
-    _fill_nodes(kp, m, eq, es, sn, cn, dn)
-    return _start(e, es, sn, cn, dn, m, kp < QUINTIC_BELOW)[0]
 
 
 @cython.cfunc

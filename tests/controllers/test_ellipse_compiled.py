@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.special import ellipe
 
 from controllers import ellipse_quarter
 from tests.controllers.conftest import load_uncompiled_quarter
@@ -35,44 +34,38 @@ def test_the_installed_quarter_solver_is_compiled_from_the_current_source():
     )
 
 
-def quarter_args(ratio: float) -> tuple[float, float, float, float]:
-    m = 1.0 - ratio**2
-    kp = np.sqrt(1.0 - m)
-    eq = float(ellipe(m))
-    return kp, m, eq, 4e-14 * eq
-
-
 @pytest.mark.parametrize("ratio", RATIOS)
 def test_compiled_angles_equal_the_uncompiled_ones(uncompiled, ratio):
     rng = np.random.default_rng(int(ratio * 1e9))
-    kp, m, eq, tol_e = quarter_args(ratio)
+    compiled, source = ellipse_quarter.Quarter(1.0, ratio), uncompiled.Quarter(1.0, ratio)
+    assert (compiled.m, compiled.kp, compiled.eq) == (source.m, source.kp, source.eq)
     zs = [0.0, 1.0, 0.5, float(np.nextafter(1.0, 0.0)), 5e-324, float("nan")]
     zs += rng.random(300).tolist()
-    if m not in (0.0, 1.0):  # every node's E and its neighbours (scipy gh-19498 territory)
-        es, _ = ellipse_quarter.jacobi_nodes(kp, m, eq)
+    if compiled.m not in (0.0, 1.0):  # every node's E and its neighbours (scipy gh-19498)
+        es, _ = compiled.jacobi_nodes()
+        assert (es, _) == source.jacobi_nodes()
         for e in es[1:8]:
-            zs += [x / eq for x in (e, np.nextafter(e, 0.0), np.nextafter(e, 2.0))]
-        assert ellipse_quarter.jacobi_nodes(kp, m, eq) == uncompiled.jacobi_nodes(kp, m, eq)
-    got = ellipse_quarter.quarter_angles(zs, kp, m, eq, tol_e)
-    want = uncompiled.quarter_angles(zs, kp, m, eq, tol_e)
-    np.testing.assert_array_equal(got, want)
+            zs += [x / compiled.eq for x in (e, np.nextafter(e, 0.0), np.nextafter(e, 2.0))]
+    np.testing.assert_array_equal(compiled.angles(zs), source.angles(zs))
 
 
 def test_compiled_reduction_and_points_equal_the_uncompiled_ones(uncompiled):
     fractions = [0.0, 0.25, 0.5, 0.75, float(np.nextafter(1.0, 0.0)), 1.0, float("nan")]
     fractions += np.random.default_rng(5).random(200).tolist()
-    for a_major in (True, False):
-        got = [ellipse_quarter.reduce_fraction(f, a_major) for f in fractions]
-        want = [uncompiled.reduce_fraction(f, a_major) for f in fractions]
-        np.testing.assert_array_equal(got, want)
-    phis = [0.0, 0.3, 1.2, np.pi / 2]
+    zs = [0.0, 0.3, 0.7, 1.0]
     which = [0, 1, 2, 3, 1, 2, 3, 0]
     quadrants = [0, 1, 2, 3, 3, 2, 1, 0]
     for a, b in ((2.0, 0.5), (-0.5, 2.0)):
-        got = ellipse_quarter.points(phis, which, quadrants, a, b, abs(a) >= abs(b))
-        want = uncompiled.points(phis, which, quadrants, a, b, abs(a) >= abs(b))
-        np.testing.assert_array_equal(got, want)
+        compiled = ellipse_quarter.Quarter(abs(a), abs(b))
+        source = uncompiled.Quarter(abs(a), abs(b))
+        got = [compiled.reduce(f) for f in fractions]
+        np.testing.assert_array_equal(got, [source.reduce(f) for f in fractions])
+        got = compiled.points(zs, which, quadrants, a, b)
         assert got.shape == (8, 2)
+        np.testing.assert_array_equal(got, source.points(zs, which, quadrants, a, b))
+        for count in (1, 2, 5, 6, 13):
+            got = compiled.shifted_points(a, b, count, 0.37)
+            np.testing.assert_array_equal(got, source.shifted_points(a, b, count, 0.37))
 
 
 def test_compiled_flat_ellipses_equal_the_uncompiled_ones(uncompiled):
@@ -81,7 +74,6 @@ def test_compiled_flat_ellipses_equal_the_uncompiled_ones(uncompiled):
     libm's pow, an ulp apart at times)."""
     rng = np.random.default_rng(11)
     for ratio in np.logspace(-9, -1.5, 400):
-        kp, m, eq, tol_e = quarter_args(float(ratio))
         zs = rng.random(40).tolist()
-        got = ellipse_quarter.quarter_angles(zs, kp, m, eq, tol_e)
-        assert got == uncompiled.quarter_angles(zs, kp, m, eq, tol_e), ratio
+        got = ellipse_quarter.Quarter(1.0, ratio).angles(zs)
+        assert got == uncompiled.Quarter(1.0, ratio).angles(zs), ratio

@@ -14,9 +14,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.special import ellipe, ellipeinc, ellipj, ellipk
+from scipy.special import ellipeinc, ellipj, ellipk
 
-import controllers.ellipse as ellipse
 from controllers import ellipse_quarter
 from controllers.ellipse import (
     angle_at_arc,
@@ -189,8 +188,8 @@ def ellipeinc_median(phi: float, m: float) -> float:
 
 
 def nodes_for(ratio: float):
-    m = 1.0 - ratio**2
-    return m, ellipse_quarter.jacobi_nodes(np.sqrt(1.0 - m), m, float(ellipe(m)))
+    q = ellipse_quarter.Quarter(1.0, ratio)
+    return q.m, q.jacobi_nodes()
 
 
 @pytest.mark.parametrize("ratio", [1.0, 0.9, 0.5, 0.2, 0.1, 1 / 30, 1e-3, 1e-4])
@@ -228,7 +227,7 @@ def test_wrong_ellipeinc_values_at_jacobi_points_do_no_harm(monkeypatch, uncompi
     cases = []
     for ratio in RATIOS:
         m, (es, scd) = nodes_for(ratio)
-        q = ellipse._Quarter(1.0, ratio)
+        q = uncompiled_quarter.Quarter(1.0, ratio)
         for j in range(1, 8):
             node_phis.add(float(math.atan2(scd[j][0], scd[j][1])))
             for e in (es[j], np.nextafter(es[j], 0.0), np.nextafter(es[j], 2.0)):
@@ -252,8 +251,8 @@ def test_a_wrong_value_at_the_start_is_detected_and_stepped_around(
     rng = np.random.default_rng(4)
     cases = []
     for ratio in (0.9, 0.5, 0.2, 0.05, 1e-3):
-        q = ellipse._Quarter(1.0, ratio)
-        cases += [(q, z, ellipse_quarter.start(z * q.eq, q.kp, q.m, q.eq)) for z in rng.random(20)]
+        q = uncompiled_quarter.Quarter(1.0, ratio)
+        cases += [(q, z, q.start(z * q.eq)) for z in rng.random(20)]
     starts = {start for *_, start in cases}
 
     def wrong_at_starts(phi, m):
