@@ -10,7 +10,8 @@ Run: python bench/bench_formation.py [--quick]
    Target: exact error <= 1e-9 of the perimeter and >= 20x faster.
    The exact method (targets reduced to the first quarter, a start from closed-form Jacobi
    nodes, one scalar ellipeinc evaluation per target and a fourth-order inverse-Taylor step; see
-   `controllers/ellipse.py`) is timed
+   `controllers/ellipse.py` and `controllers/ellipse_quarter.py`, compiled by the install: the
+   first line printed says whether it is) is timed
    - cold: `ellipse_points_uncached`, computed afresh as during a ramp of a, b or shift, when
      the parameters change every tick; only the shift = 0 layout of m (which targets mirror
      which: integers, no geometry) is cached, as m does not change during a ramp;
@@ -41,7 +42,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from controllers import ellipse  # noqa: E402
+from controllers import ellipse, ellipse_quarter  # noqa: E402
 from controllers.ellipse import (  # noqa: E402
     arc_length,
     ellipse_points,
@@ -172,7 +173,8 @@ def spread(key: str, rows: list[dict]) -> str:
 
 
 def print_placement(rows: list[dict]) -> None:
-    print("placement: a = 2 m, b = a / ratio (see the docstring for the columns)")
+    form = "compiled" if ellipse_quarter.COMPILED else "UNCOMPILED (no C compiler at install?)"
+    print(f"placement: a = 2 m, b = a / ratio (see the docstring for the columns); solver {form}")
     print(
         f"{'N':>3} {'a/b':>4} {'cold us':>8} {'first us':>9} {'shift us':>9} {'cached us':>9} "
         f"{'thesis us':>10} {'cold x':>7} {'shift x':>8} {'cached x':>9} {'exact err/P':>12} "

@@ -70,6 +70,12 @@ class Quarter:
     m = cython.declare(cython.double, visibility="readonly")
     kp = cython.declare(cython.double, visibility="readonly")
     eq = cython.declare(cython.double, visibility="readonly")
+    # E, sn, cn, dn at the Jacobi points F = jK/8, j = 0..8, once a target needs them
+    _es = cython.declare(cython.double[9])
+    _sn = cython.declare(cython.double[9])
+    _cn = cython.declare(cython.double[9])
+    _dn = cython.declare(cython.double[9])
+    _have_nodes = cython.declare(cython.bint)
 
     def __init__(self, a: cython.double, b: cython.double) -> None:
         small: cython.double
@@ -78,6 +84,15 @@ class Quarter:
         self.m = 1.0 - (small / self.big) * (small / self.big)  # as `ellipse.perimeter` has it
         self.kp = sqrt(1.0 - self.m)  # k' of that m: the nodes then match ellipeinc(., m)
         self.eq = _ellipe(self.m)
+        self._have_nodes = False
+
+    @cython.cfunc
+    def _nodes(self) -> cython.void:
+        if not self._have_nodes:
+            if not cython.compiled:  # lists: Cython's stand-in for C arrays is ~50x slower
+                self._es, self._sn, self._cn, self._dn = [0.0] * 9, [0.0] * 9, [0.0] * 9, [0.0] * 9
+            _fill_nodes(self.kp, self.m, self.eq, self._es, self._sn, self._cn, self._dn)
+            self._have_nodes = True
 
     @cython.ccall
     def reduce(self, f: cython.double) -> tuple[cython.int, cython.double]:
@@ -85,14 +100,41 @@ class Quarter:
         f4: cython.double = 4.0 * f
         if not f4 < 4.0:  # f == 1 after rounding (the start point), or NaN
             return 0, f if f != f else 1.0 if self.a_major else 0.0
-        q: cython.int = cython.cast(cython.int, f4)
+        q: cython.int = int(f4)
         r: cython.double = f4 - q  # fraction of the quadrant's arc, counter-clockwise
         x: cython.double = 1.0 - r if q % 2 else r  # ... from the x axis
         return q, 1.0 - x if self.a_major else x
 
     def angles(self, zs: Sequence[float], tol: float = 1e-14) -> list[float]:
         """φ in [0, π/2] with E(φ | m) = z E(m) for each z in [0, 1], to |Δs| <= tol·P."""
-        return _angles(zs, self.kp, self.m, self.eq, 4.0 * tol * self.eq)
+        if self.m == 0.0:  # a circle: E(φ | 0) = φ
+            return [_HALF_PI * z for z in zs]
+        if self.m == 1.0:  # a segment (b = 0, or b/a below 1e-8): E(φ | 1) = sin φ, E(1) = 1
+            return [asin(z) for z in zs]
+        tol_e: cython.double = 4.0 * tol * self.eq
+        quintic: cython.bint = self.kp < QUINTIC_BELOW
+        y0: cython.double = log((1.0 + self.kp) / sqrt(self.m))  # Δ(π/2 ± i y0) = 0
+        z: cython.double
+        phis = []
+        for z in zs:
+            if 0.0 < z < 1.0:
+                self._nodes()
+                phis.append(
+                    _solve(
+                        z * self.eq,
+                        self._es,
+                        self._sn,
+                        self._cn,
+                        self._dn,
+                        self.m,
+                        quintic,
+                        tol_e,
+                        y0 * y0,
+                    )
+                )
+            else:  # the vertices need no solve (NaN stays NaN)
+                phis.append(0.0 if z <= 0.0 else _HALF_PI if z >= 1.0 else z)
+        return phis
 
     def points(
         self,
@@ -150,54 +192,15 @@ class Quarter:
 
     def jacobi_nodes(self) -> tuple[tuple[float, ...], tuple[tuple[float, float, float], ...]]:
         """E and (sn, cn, dn) at F(φ | m) = jK/8, j = 0..8 (see `_fill_nodes`; for tests)."""
-        es = cython.declare(cython.double[9])
-        sn = cython.declare(cython.double[9])
-        cn = cython.declare(cython.double[9])
-        dn = cython.declare(cython.double[9])
-        _fill_nodes(self.kp, self.m, self.eq, es, sn, cn, dn)
+        self._nodes()
+        es, sn, cn, dn = self._es, self._sn, self._cn, self._dn
         return tuple([es[j] for j in range(9)]), tuple([(sn[j], cn[j], dn[j]) for j in range(9)])
 
     def start(self, e: float) -> float:
         """The φ that `_solve` evaluates first for E(φ | m) = e (for tests)."""
-        es = cython.declare(cython.double[9])
-        sn = cython.declare(cython.double[9])
-        cn = cython.declare(cython.double[9])
-        dn = cython.declare(cython.double[9])
-        _fill_nodes(self.kp, self.m, self.eq, es, sn, cn, dn)
-        return _start(e, es, sn, cn, dn, self.m, self.kp < QUINTIC_BELOW)[0]
-
-
-@cython.cfunc
-def _angles(
-    zs: Sequence[float],
-    kp: cython.double,
-    m: cython.double,
-    eq: cython.double,
-    tol_e: cython.double,
-) -> list:
-    """φ in [0, π/2] with E(φ | m) = z E(m) for each z in [0, 1], to |ΔE| <= tol_e."""
-    if m == 0.0:  # a circle: E(φ | 0) = φ
-        return [_HALF_PI * z for z in zs]
-    if m == 1.0:  # a segment (b = 0, or b/a below 1e-8): E(φ | 1) = sin φ, E(1) = 1
-        return [asin(z) for z in zs]
-    es = cython.declare(cython.double[9])
-    sn = cython.declare(cython.double[9])
-    cn = cython.declare(cython.double[9])
-    dn = cython.declare(cython.double[9])
-    have_nodes: cython.bint = False
-    quintic: cython.bint = kp < QUINTIC_BELOW
-    y0: cython.double = log((1.0 + kp) / sqrt(m))  # Δ(π/2 ± i y0) = 0
-    z: cython.double
-    phis = []
-    for z in zs:
-        if 0.0 < z < 1.0:
-            if not have_nodes:
-                _fill_nodes(kp, m, eq, es, sn, cn, dn)
-                have_nodes = True
-            phis.append(_solve(z * eq, es, sn, cn, dn, m, quintic, tol_e, y0 * y0))
-        else:  # the vertices need no solve (NaN stays NaN)
-            phis.append(0.0 if z <= 0.0 else _HALF_PI if z >= 1.0 else z)
-    return phis
+        self._nodes()
+        quintic: cython.bint = self.kp < QUINTIC_BELOW
+        return _start(e, self._es, self._sn, self._cn, self._dn, self.m, quintic)[0]
 
 
 @cython.cfunc
