@@ -90,26 +90,9 @@ def arc_length(t: np.ndarray, a: float, b: float) -> np.ndarray:
 def _symmetric_layout(
     m: int, a_major: bool
 ) -> tuple[tuple[float, ...], tuple[int, ...], tuple[int, ...]]:
-    """shift = 0: the distinct reduced targets z, and per point the index of its z and its
-    quadrant (see `ellipse_quarter.Quarter.points`).
-
-    The targets are the exact fractions (2k + o)/2m of the perimeter (o = 1 for even m > 2),
-    reduced in integers, so mirror images coincide exactly. The layout depends on m alone,
-    not on a or b, hence the cache: a placement for new a, b still solves every target."""
-    o = 0 if (m % 2 == 1 or m == 2) else 1
-    den = 2 * m
-    index: dict[int, int] = {}
-    which: list[int] = []
-    quadrants: list[int] = []
-    for k in range(m):
-        q, r = divmod(4 * (2 * k + o), den)
-        num = den - r if q % 2 else r  # x = num/den from the x axis
-        if a_major:
-            num = den - num  # z = 1 − x
-        which.append(index.setdefault(num, len(index)))
-        quadrants.append(q)
-    zs = tuple(num / den for num in index)
-    return zs, tuple(which), tuple(quadrants)
+    """`ellipse_quarter.symmetric_layout`, cached: it depends on m alone, not on a or b, so a
+    placement for new a, b still solves every target."""
+    return ellipse_quarter.symmetric_layout(m, a_major)
 
 
 def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-14) -> np.ndarray:

@@ -203,6 +203,34 @@ class Quarter:
         return _start(e, self._es, self._sn, self._cn, self._dn, self.m, quintic)[0]
 
 
+def symmetric_layout(
+    count: cython.int, a_major: cython.bint
+) -> tuple[tuple[float, ...], tuple[int, ...], tuple[int, ...]]:
+    """shift = 0: the distinct reduced targets z, and per point the index of its z and its
+    quadrant (see `Quarter.points`).
+
+    The targets are the exact fractions (2k + o)/2m of the perimeter (m = count, o = 1 for
+    even m > 2), reduced in integers, so mirror images coincide exactly and share one solve."""
+    o: cython.int = 0 if (count % 2 == 1 or count == 2) else 1
+    den: cython.int = 2 * count
+    k: cython.int
+    q: cython.int
+    r: cython.int
+    num: cython.int
+    index: dict = {}
+    which = []
+    quadrants = []
+    for k in range(count):
+        q, r = divmod(4 * (2 * k + o), den)
+        num = den - r if q % 2 else r  # x = num/den from the x axis
+        if a_major:
+            num = den - num  # z = 1 − x
+        which.append(index.setdefault(num, len(index)))
+        quadrants.append(q)
+    zs = tuple([n / den for n in index])
+    return zs, tuple(which), tuple(quadrants)
+
+
 @cython.cfunc
 def _fill_nodes(
     kp: cython.double,

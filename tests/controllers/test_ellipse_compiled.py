@@ -49,7 +49,7 @@ def test_compiled_angles_equal_the_uncompiled_ones(uncompiled, ratio):
     np.testing.assert_array_equal(compiled.angles(zs), source.angles(zs))
 
 
-def test_compiled_reduction_and_points_equal_the_uncompiled_ones(uncompiled):
+def test_compiled_reduction_layout_and_points_equal_the_uncompiled_ones(uncompiled):
     fractions = [0.0, 0.25, 0.5, 0.75, float(np.nextafter(1.0, 0.0)), 1.0, float("nan")]
     fractions += np.random.default_rng(5).random(200).tolist()
     zs = [0.0, 0.3, 0.7, 1.0]
@@ -66,6 +66,10 @@ def test_compiled_reduction_and_points_equal_the_uncompiled_ones(uncompiled):
         for count in (1, 2, 5, 6, 13):
             got = compiled.shifted_points(a, b, count, 0.37)
             np.testing.assert_array_equal(got, source.shifted_points(a, b, count, 0.37))
+    for count in range(1, 51):
+        for a_major in (True, False):
+            got = ellipse_quarter.symmetric_layout(count, a_major)
+            assert got == uncompiled.symmetric_layout(count, a_major)
 
 
 def test_compiled_flat_ellipses_equal_the_uncompiled_ones(uncompiled):
