@@ -112,26 +112,13 @@ class Quarter:
         if self.m == 1.0:  # a segment (b = 0, or b/a below 1e-8): E(φ | 1) = sin φ, E(1) = 1
             return [asin(z) for z in zs]
         tol_e: cython.double = 4.0 * tol * self.eq
-        quintic: cython.bint = self.kp < QUINTIC_BELOW
         y0: cython.double = log((1.0 + self.kp) / sqrt(self.m))  # Δ(π/2 ± i y0) = 0
         z: cython.double
         phis = []
         for z in zs:
             if 0.0 < z < 1.0:
                 self._nodes()
-                phis.append(
-                    _solve(
-                        z * self.eq,
-                        self._es,
-                        self._sn,
-                        self._cn,
-                        self._dn,
-                        self.m,
-                        quintic,
-                        tol_e,
-                        y0 * y0,
-                    )
-                )
+                phis.append(_solve(self, z * self.eq, tol_e, y0 * y0))
             else:  # the vertices need no solve (NaN stays NaN)
                 phis.append(0.0 if z <= 0.0 else _HALF_PI if z >= 1.0 else z)
         return phis
@@ -199,8 +186,7 @@ class Quarter:
     def start(self, e: float) -> float:
         """The φ that `_solve` evaluates first for E(φ | m) = e (for tests)."""
         self._nodes()
-        quintic: cython.bint = self.kp < QUINTIC_BELOW
-        return _start(e, self._es, self._sn, self._cn, self._dn, self.m, quintic)[0]
+        return _start(self, e)[0]
 
 
 def symmetric_layout(
@@ -277,15 +263,7 @@ def _fill_nodes(
 
 
 @cython.cfunc
-def _start(
-    e: cython.double,
-    es: cython.p_double,
-    sn: cython.p_double,
-    cn: cython.p_double,
-    dn: cython.p_double,
-    m: cython.double,
-    quintic: cython.bint,
-) -> tuple[cython.double, cython.double, cython.double]:
+def _start(q: Quarter, e: cython.double) -> tuple[cython.double, cython.double, cython.double]:
     """A start φ for E(φ | m) = e and the Jacobi interval [lo, hi] that holds the root.
 
     φ is the cubic (or quintic) Hermite interpolant of the inverse φ(E) on the Jacobi interval
@@ -293,6 +271,11 @@ def _start(
     inside it: scipy's `ellipeinc` is off by up to 0.5 AT some Jacobi points (scipy gh-19498:
     its Landen iteration lands on an odd multiple of π/2), one float to either side it is
     right. If e is a node's E, the node is the answer (lo == hi) and needs no evaluation."""
+    es: cython.p_double = q._es
+    sn: cython.p_double = q._sn
+    cn: cython.p_double = q._cn
+    dn: cython.p_double = q._dn
+    m: cython.double = q.m
     j: cython.int = 7
     while j > 0 and es[j] > e:  # the last node at or below e (e == E(m) -> interval 7)
         j -= 1
@@ -309,7 +292,7 @@ def _start(
     if h <= 0.0:  # the nodes coincide in floating point (b/a ~ 1e-8 and flatter)
         return 0.5 * (y0 + y1), 0.0, _HALF_PI
     t = (e - es[j]) / h
-    if quintic:
+    if q.kp < QUINTIC_BELOW:
         d0sq = dn[j] * dn[j]
         d1sq = dn[j + 1] * dn[j + 1]
         y = _quintic_hermite(
@@ -382,15 +365,7 @@ def _series_step(
 
 @cython.cfunc
 def _solve(
-    e: cython.double,
-    es: cython.p_double,
-    sn: cython.p_double,
-    cn: cython.p_double,
-    dn: cython.p_double,
-    m: cython.double,
-    quintic: cython.bint,
-    tol_e: cython.double,
-    y0sq: cython.double,
+    q: Quarter, e: cython.double, tol_e: cython.double, y0sq: cython.double
 ) -> cython.double:
     """φ with E(φ | m) = e, to |ΔE| <= tol_e, from the Jacobi start.
 
@@ -404,7 +379,8 @@ def _solve(
     phi: cython.double
     lo: cython.double
     hi: cython.double
-    phi, lo, hi = _start(e, es, sn, cn, dn, m, quintic)
+    m: cython.double = q.m
+    phi, lo, hi = _start(q, e)
     if lo == hi:  # e is a node's E and phi the answer
         return phi
     retry: cython.bint = True

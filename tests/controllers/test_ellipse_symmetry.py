@@ -157,9 +157,9 @@ def test_one_ellipeinc_call_for_aspect_ratios_up_to_30(monkeypatch, uncompiled_q
         calls.append(phi)
         return ellipeinc(phi, m)
 
-    def recording(e, *args):
+    def recording(quarter, e, *args):
         targets.append(e)
-        return solve(e, *args)
+        return solve(quarter, e, *args)
 
     monkeypatch.setattr(uncompiled_quarter, "_ellipeinc", counting)
     monkeypatch.setattr(uncompiled_quarter, "_solve", recording)
