@@ -99,7 +99,7 @@ def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-14) -> np.nd
     """Parametric angles t in [0, 2π) with arc_length(t) = s mod P, to |Δs| <= tol·P.
 
     Each s is reduced to the first quarter (see the module docstring), one reduced target
-    per element (about 2 µs each: meant for formation sizes, not for large arrays)."""
+    per element (about 1 µs each compiled: meant for formation sizes, not for large arrays)."""
     a, b = abs(float(a)), abs(float(b))
     s = np.asarray(s, dtype=float)
     if not (isfinite(a) and isfinite(b)):
@@ -123,7 +123,7 @@ def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-14) -> np.nd
 def ellipse_points(a: float, b: float, m: int, shift: float = 0.0) -> np.ndarray:
     """The m positions on the ellipse (m, 2), following the thesis's start rules.
 
-    Cached per (a, b, m, shift) (the parameters change rarely; a hit costs about 0.4 µs);
+    Cached per (a, b, m, shift) (the parameters change rarely; a hit is a look-up and a copy);
     `ellipse_points_uncached` computes them afresh."""
     return _cached_points(float(a), float(b), int(m), float(shift)).copy()
 

@@ -1,4 +1,5 @@
-"""The quarter problem of `controllers.ellipse`: φ in [0, π/2] with E(φ | m) = z E(m).
+"""The ellipse as its first quarter, for `controllers.ellipse`: targets reduced to the quarter,
+the quarter problem (φ in [0, π/2] with E(φ | m) = z E(m)) solved, and the points assembled.
 
 Plain Python that Cython compiles when the package is installed (`setup.py`; Cython's "pure
 Python mode": the `cython.*` annotations are C types when compiled, no-ops otherwise). It is
