@@ -3,16 +3,23 @@
 It follows the runner's contract: every tick the robots publish their own odometry (`pose`,
 `hand`, `velocity`), each family steps its rows from last tick's messages, and the robots then
 integrate (v, ω) exactly for one period (a unicycle with constant inputs moves on an arc).
+
+Also `uncompiled_quarter`: the ellipse solver's source run as Python, for the tests that replace
+its globals (a compiled module's calls do not look them up).
 """
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
+import controllers
+import controllers.ellipse
 from controllers.base import Gains, Messages, Reference, TickInput, TickOutput
 
 try:  # the bus hands controllers a Topology (matrix with cached derived forms)
@@ -141,11 +148,6 @@ def load_uncompiled_quarter():
     """`controllers/ellipse_quarter.py` loaded from its source as a separate module, so
     uncompiled even where the install compiled it: the form whose globals (`_ellipeinc`,
     `_solve`) a test can replace."""
-    import importlib.util
-    from pathlib import Path
-
-    import controllers
-
     source = Path(controllers.__file__).with_name("ellipse_quarter.py")
     spec = importlib.util.spec_from_file_location("ellipse_quarter_uncompiled", source)
     module = importlib.util.module_from_spec(spec)
@@ -157,8 +159,6 @@ def load_uncompiled_quarter():
 @pytest.fixture
 def uncompiled_quarter(monkeypatch):
     """`controllers.ellipse` running on the uncompiled quarter solver for this test."""
-    import controllers.ellipse
-
     module = load_uncompiled_quarter()
     monkeypatch.setattr(controllers.ellipse, "ellipse_quarter", module)
     return module
