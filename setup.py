@@ -2,7 +2,7 @@
 
 `controllers/ellipse_quarter.py` is plain Python that also runs uncompiled. Where it cannot be
 compiled (no C compiler), the install goes on with a warning and the module runs as Python,
-with the same results at about three times the placement cost."""
+with the same results at 6-10 times the placement cost (33 against 5 µs at N = 5)."""
 
 import os
 

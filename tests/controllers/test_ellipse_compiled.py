@@ -26,7 +26,7 @@ def uncompiled():
 def test_the_installed_quarter_solver_is_compiled_from_the_current_source():
     assert ellipse_quarter.COMPILED, (
         "controllers/ellipse_quarter.py runs uncompiled: `pip install -e .` builds it "
-        "(needs a C compiler); placement then costs about 3x more"
+        "(needs a C compiler); placement then costs 6-10x more"
     )
     built = Path(ellipse_quarter.__file__)
     assert built.stat().st_mtime >= SOURCE.stat().st_mtime, (
