@@ -104,10 +104,10 @@ def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-14) -> np.nd
     s = np.asarray(s, dtype=float)
     if not (isfinite(a) and isfinite(b)):
         return np.full_like(s, np.nan)
-    p = perimeter(a, b)
-    if p == 0.0:
+    if max(a, b) == 0.0:
         return np.zeros_like(s)
     quarter = ellipse_quarter.Quarter(a, b)
+    p = 4.0 * quarter.big * quarter.eq  # the perimeter, from the quarter's E(m)
     with np.errstate(invalid="ignore"):  # s = ±inf: NaN, as before
         fractions = (np.mod(s, p).ravel() / p).tolist()
     reduced = [quarter.reduce(f) for f in fractions]

@@ -42,8 +42,9 @@ def test_compiled_angles_equal_the_uncompiled_ones(uncompiled, ratio):
     zs = [0.0, 1.0, 0.5, float(np.nextafter(1.0, 0.0)), 5e-324, float("nan")]
     zs += rng.random(300).tolist()
     if compiled.m not in (0.0, 1.0):  # every node's E and its neighbours (scipy gh-19498)
-        es, _ = compiled.jacobi_nodes()
-        assert (es, _) == source.jacobi_nodes()
+        nodes = compiled.jacobi_nodes()
+        assert nodes == source.jacobi_nodes()
+        es = nodes[0]
         for e in es[1:8]:
             zs += [x / compiled.eq for x in (e, np.nextafter(e, 0.0), np.nextafter(e, 2.0))]
     np.testing.assert_array_equal(compiled.angles(zs), source.angles(zs))
