@@ -13,10 +13,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import threading
-import urllib.parse
 from typing import Protocol
 
 from drivers.arcos.codec import ArcosError
+from drivers.urls import parse_link_url
 
 DEFAULT_BAUD = 9600
 
@@ -160,33 +160,11 @@ class SerialTransport:
         await asyncio.get_running_loop().run_in_executor(None, self._thread.join, 1.0)
 
 
-def parse_url(url: str) -> tuple[str, dict]:
-    """('tcp', {host, port}) or ('serial', {url, baud}) for a link URL."""
-    if url.startswith("/"):
-        return "serial", {"url": url, "baud": DEFAULT_BAUD}
-    parts = urllib.parse.urlsplit(url)
-    scheme = parts.scheme.lower()
-    query = urllib.parse.parse_qs(parts.query)
-    if scheme == "tcp":
-        if not parts.hostname or parts.port is None:
-            raise ValueError(f"tcp URL needs a host and a port: {url!r}")
-        return "tcp", {"host": parts.hostname, "port": parts.port}
-    if scheme == "serial":
-        path = parts.path or parts.netloc
-        if not path:
-            raise ValueError(f"serial URL needs a device path: {url!r}")
-        baud = int(query.get("baud", [DEFAULT_BAUD])[0])
-        return "serial", {"url": path, "baud": baud}
-    if scheme in ("socket", "rfc2217", "loop", "spy", "alt", "hwgrep"):
-        baud = int(query.pop("baud", [DEFAULT_BAUD])[0])
-        rest = urllib.parse.urlencode(query, doseq=True)
-        url = url.split("?", 1)[0] + (f"?{rest}" if rest else "")
-        return "serial", {"url": url, "baud": baud}
-    raise ValueError(f"unsupported robot link URL {url!r} (tcp://, serial://, socket://, loop://)")
-
-
 async def open_transport(url: str, timeout: float = 3.0) -> TcpTransport | SerialTransport:
-    kind, opts = parse_url(url)
-    if kind == "tcp":
-        return await TcpTransport.connect(opts["host"], opts["port"], timeout)
-    return await SerialTransport.open(opts["url"], opts["baud"])
+    """Connect to the robot at `url` (parsed by drivers.urls); ValueError for a malformed URL."""
+    link = parse_link_url(url)
+    if link.scheme == "tcp" and not link.mavlink:
+        return await TcpTransport.connect(link.host, link.port, timeout)
+    if link.is_serial and not link.mavlink:
+        return await SerialTransport.open(link.serial_target(), link.baud or DEFAULT_BAUD)
+    raise ValueError(f"{url!r}: a robot link is tcp://HOST:PORT, serial:///dev/DEVICE or pyserial")

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import contextlib
 import socket
-from urllib.parse import parse_qs, urlparse
+
+from drivers.urls import parse_link_url
 
 DEFAULT_BAUD = 57600
 
@@ -89,21 +90,12 @@ class SerialTransport:
 
 def open_transport(url: str):
     """Open the link named by `url` (see the module docstring); raises TransportError."""
-    if url.startswith("tcp://"):
-        u = urlparse(url)
-        if not u.hostname or not u.port:
-            raise TransportError(f"{url}: expected tcp://HOST:PORT")
-        return TcpTransport(u.hostname, u.port)
-    if url.startswith("serial://"):
-        u = urlparse(url)
-        q = parse_qs(u.query)
-        baud = int(q.get("baud", [DEFAULT_BAUD])[0])
-        if not u.path:
-            raise TransportError(f"{url}: expected serial:///dev/DEVICE?baud=N")
-        return SerialTransport(u.path, baud)
-    if url.startswith("/dev/") or url.startswith(("socket://", "rfc2217://", "loop://", "spy://")):
-        return SerialTransport(url)
-    raise TransportError(
-        f"unknown link {url!r}: use sim://, tcp://HOST:PORT, serial:///dev/DEV?baud=N, "
-        "a /dev/ path, or a pyserial URL"
-    )
+    try:
+        link = parse_link_url(url)
+    except ValueError as exc:
+        raise TransportError(str(exc)) from None
+    if link.scheme == "tcp" and not link.mavlink:
+        return TcpTransport(link.host, link.port)
+    if link.is_serial and not link.mavlink:
+        return SerialTransport(link.serial_target(), link.baud or DEFAULT_BAUD)
+    raise TransportError(f"{url!r}: a CommBox link is sim://, tcp://HOST:PORT or serial")

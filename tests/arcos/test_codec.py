@@ -210,23 +210,6 @@ def test_subclass_factors():
     assert not unknown.known and unknown.dist == 1.0
 
 
-def test_link_urls():
-    from drivers.arcos.transport import parse_url
-
-    assert parse_url("tcp://127.0.0.1:8101") == ("tcp", {"host": "127.0.0.1", "port": 8101})
-    assert parse_url("serial:///dev/ttyUSB0?baud=38400") == (
-        "serial",
-        {"url": "/dev/ttyUSB0", "baud": 38400},
-    )
-    assert parse_url("/dev/ttyS0") == ("serial", {"url": "/dev/ttyS0", "baud": 9600})
-    assert parse_url("loop://?baud=19200") == ("serial", {"url": "loop://", "baud": 19200})
-    assert parse_url("socket://localhost:9000")[1]["url"] == "socket://localhost:9000"
-    with pytest.raises(ValueError):
-        parse_url("http://x")
-    with pytest.raises(ValueError):
-        parse_url("tcp://nohost")
-
-
 async def test_client_over_pyserial_loop_url_times_out_cleanly():
     """loop:// echoes our own SYNCs back: SYNC0 and SYNC1 'succeed', SYNC2 echoes an empty
     identity; the client must finish or fail with its own errors, never hang."""
