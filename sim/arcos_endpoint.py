@@ -12,7 +12,13 @@ Behaviour follows /work/shared/reference/arcos-protocol.md §2, §3, §5, §6:
 * motion ignored while motors are disabled; the 2 s watchdog stops the robot (like a real
   ARCOS robot; MobileSim only warns); unknown commands ignored (62 BATTERYINFO is not an exit);
   0xFE/0xFF are never sent;
-* one client per TCP port: the listening socket is closed during a session and reopened after.
+* one client per TCP port: the listening socket is closed during a session and reopened after;
+  a TCP client is dropped (one log line) when it sends no packet for `idle_timeout` (8 s, ARIA's
+  own connection timeout), has not sent OPEN within `handshake_timeout` (10 s, MobileSim's), or
+  leaves more than `MAX_UNSENT` bytes unread;
+* every client-set value is clamped as the firmware would: SETV/SETRV/SETA/SETRA to the model's
+  top values (reported in CONFIG), BATTEST to the SIP's one-byte decivolt field (1-255); a packet
+  whose handling fails is dropped with one log line, never fatal.
 
 In-process use (tests): ``async with ArcosSimulator(world, first_port=0) as sim: sim.urls``.
 Blocking use (``gcs sim``): :func:`serve_robots`.
@@ -42,6 +48,14 @@ log = logging.getLogger(__name__)
 DEFAULT_FIRST_PORT = 8101
 SIP_INTERVAL = 0.1
 WATCHDOG = 2.0
+IDLE_TIMEOUT = 8.0
+"""s without a packet before a TCP client is dropped: ARIA's own link timeout (myTimeoutTime)."""
+HANDSHAKE_TIMEOUT = 10.0
+"""s from accept to OPEN before a TCP client is dropped (MobileSim's SYNC_TIMEOUT)."""
+MAX_UNSENT = 256 * 1024
+"""bytes queued for a TCP client that does not read (about 8 min of SIPs) before it is dropped."""
+BATTERY_DV = 125
+"""simulated battery (decivolts) while no BATTEST value is set."""
 SONAR_MAX_MM = 5000
 ENCODER_TICKS_PER_MM = 1.0
 """Simulated encoder resolution (CONFIG TICKSMM reports 0 like MobileSim)."""
@@ -70,6 +84,8 @@ class ArcosEndpoint:
         robot_class: str = "Pioneer",
         model=None,
         watchdog: float = WATCHDOG,
+        idle_timeout: float = IDLE_TIMEOUT,
+        handshake_timeout: float = HANDSHAKE_TIMEOUT,
         sip_interval: float = SIP_INTERVAL,
         start_pose: Sequence[float] | None = None,
         on_exit: Callable[[int], None] | None = None,
@@ -85,6 +101,8 @@ class ArcosEndpoint:
         self.factors = factors_for(subclass)
         self.model = model
         self.watchdog = watchdog
+        self.idle_timeout = idle_timeout
+        self.handshake_timeout = handshake_timeout
         self.sip_interval = sip_interval
         self.on_exit = on_exit
         self.clock = clock
@@ -95,17 +113,21 @@ class ArcosEndpoint:
         self.sessions = 0  # sessions opened so far (statistics/tests)
         self.commands_seen: list[int] = []  # command IDs of the current session
         self.watchdog_trips = 0
+        self.dropped_clients = 0  # TCP clients dropped for silence or not reading
+        self.bad_packets = 0  # packets whose handling failed (dropped)
         self._server: asyncio.base_events.Server | None = None
         self._busy = False
         self._closing = False
         self._write: Callable[[bytes], None] | None = None
+        self._writer: asyncio.StreamWriter | None = None
+        self._accepted = 0.0
         self._pty_fds: tuple[int, int] | None = None
         self._sip_task: asyncio.Task | None = None
         self._session_task: asyncio.Task | None = None
         self._tcp_decoder: PacketDecoder | None = None
         self._rx_time = 0.0
         self._encoder_lr = [0.0, 0.0]
-        self._battery_dv = 125
+        self._battery_dv = BATTERY_DV
         self._reset_session()
 
     # ------------------------------------------------------------------ state
@@ -124,9 +146,14 @@ class ArcosEndpoint:
         self.encoder_mode = 0
         self.last_command = self.clock()
         self.commands_seen = []
+        self.max_vel, self.max_rvel = self._top_speeds()
+
+    def _top_speeds(self) -> tuple[float, float]:
+        """The model's absolute maxima (mm/s, deg/s): the firmware's TransVelTop/RotVelTop."""
         mdl = self._model()
-        self.max_vel = mdl.max_speed * 1000.0 if mdl else 750.0
-        self.max_rvel = math.degrees(mdl.max_rot_speed) if mdl else 50.0
+        if mdl is None:
+            return 750.0, 50.0
+        return mdl.max_speed * 1000.0, math.degrees(mdl.max_rot_speed)
 
     def _model(self):
         if self.model is not None:
@@ -182,10 +209,16 @@ class ArcosEndpoint:
         log.info("robot %d: client %s on port %d", self.index + 1, peer, self.port)
 
         def write(data: bytes) -> None:
-            if not writer.is_closing():
-                writer.write(data)
+            if writer.is_closing():
+                return
+            if writer.transport.get_write_buffer_size() > MAX_UNSENT:
+                self._drop_client(f"client does not read ({MAX_UNSENT // 1024} KiB unsent)")
+                return
+            writer.write(data)
 
         self._begin(write)
+        self._writer = writer
+        self._accepted = self.clock()
         decoder = PacketDecoder()
         self._tcp_decoder = decoder
         try:
@@ -207,6 +240,7 @@ class ArcosEndpoint:
             self._busy = False
             self._session_task = None
             self._tcp_decoder = None
+            self._writer = None
             if not self._closing:
                 await self._listen()
 
@@ -246,6 +280,25 @@ class ArcosEndpoint:
         loop.add_reader(master, readable)
         self._begin(write)
         return self.device
+
+    def _drop_client(self, why: str) -> None:
+        """End the TCP session now (unsent bytes discarded); its loop then cleans up."""
+        writer = self._writer
+        if writer is None or writer.is_closing():
+            return
+        log.warning("robot %d: %s: client dropped", self.index + 1, why)
+        self.dropped_clients += 1
+        writer.transport.abort()
+
+    def _check_client(self) -> None:
+        """Drop a TCP client that went silent or never finished the handshake."""
+        if self._writer is None:
+            return
+        now = self.clock()
+        if now - self.last_command > self.idle_timeout:
+            self._drop_client(f"no packet for {self.idle_timeout:g} s")
+        elif not self.is_open and now - self._accepted > self.handshake_timeout:
+            self._drop_client(f"no OPEN within {self.handshake_timeout:g} s")
 
     def _idle_flush(self) -> None:
         """Abandon a frame that got no byte for 100 ms (ARIA's receiver does the same)."""
@@ -311,12 +364,16 @@ class ArcosEndpoint:
                 self.sync_state = 3
                 return None
             return None  # nothing but SYNCs before the handshake
-        self.commands_seen.append(pid)
+        if len(self.commands_seen) < 4096:  # for tests; bounded against a flood
+            self.commands_seen.append(pid)
         try:
             return self._command(pid, pkt.payload)
         except CodecError as exc:
             log.debug("robot %d: bad argument for command %d: %s", self.index + 1, pid, exc)
-            return None
+        except Exception as exc:  # one packet must never take the robot down
+            self.bad_packets += 1
+            log.warning("robot %d: command %d dropped: %s", self.index + 1, pid, exc)
+        return None
 
     def _command(self, pid: int, payload: bytes) -> str | None:
         w, i = self.world, self.index
@@ -380,10 +437,12 @@ class ArcosEndpoint:
         elif pid == Cmd.ESTOP or pid == 57:
             self._stop_robot(emergency=True)
         elif pid == Cmd.SETV:
-            self.max_vel = float(abs(codec.arg_int(payload) or 0))
+            top = self._top_speeds()[0]
+            self.max_vel = min(top, float(abs(codec.arg_int(payload) or 0)))
             w.set_limits(i, max_speed=self.max_vel / 1000.0)
         elif pid == Cmd.SETRV:
-            self.max_rvel = float(abs(codec.arg_int(payload) or 0))
+            top = self._top_speeds()[1]
+            self.max_rvel = min(top, float(abs(codec.arg_int(payload) or 0)))
             w.set_limits(i, max_rot_speed=math.radians(self.max_rvel))
         elif pid == Cmd.SETA:
             a = codec.arg_int(payload) or 0
@@ -421,8 +480,8 @@ class ArcosEndpoint:
                 self._send(self._encoder_packet())
                 self.encoder_mode = 0
         elif pid == Cmd.BATTEST:
-            dv = codec.arg_int(payload) or 0
-            self._battery_dv = dv if dv > 0 else 125
+            dv = codec.arg_int(payload) or 0  # decivolts, 0 = the real battery
+            self._battery_dv = min(dv, 255) if dv > 0 else BATTERY_DV
         elif pid == Cmd.SIM_EXIT:
             code = codec.arg_int(payload) or 0
             if self.on_exit is not None:
@@ -442,6 +501,7 @@ class ArcosEndpoint:
         """After each world step: servo HEAD/MOVE, integrate encoders, run the watchdog."""
         w, i = self.world, self.index
         self._idle_flush()
+        self._check_client()
         ws = np.asarray(w.wheel_speeds())[i]
         self._encoder_lr[0] += float(ws[0]) * dt * 1000.0 * ENCODER_TICKS_PER_MM
         self._encoder_lr[1] += float(ws[1]) * dt * 1000.0 * ENCODER_TICKS_PER_MM
@@ -557,13 +617,17 @@ class ArcosEndpoint:
 
     async def _sip_loop(self) -> None:
         nxt = time.monotonic()
+        failing = False
         while self.is_open:
             try:
                 self._send(codec.encode_sip(self.sip()))
                 if self.encoder_mode == 2:
                     self._send(self._encoder_packet())
-            except Exception:  # a broken world read must not kill the session silently
-                log.exception("robot %d: SIP failed", self.index + 1)
+                failing = False
+            except Exception as exc:  # a broken world read must not end the session
+                if not failing:
+                    log.error("robot %d: SIP not sent: %s", self.index + 1, exc)
+                failing = True
             nxt += self.sip_interval
             delay = nxt - time.monotonic()
             if delay < -self.sip_interval:
@@ -608,6 +672,8 @@ class ArcosSimulator:
         pty: bool = False,
         rate: float | None = None,
         watchdog: float = WATCHDOG,
+        idle_timeout: float = IDLE_TIMEOUT,
+        handshake_timeout: float = HANDSHAKE_TIMEOUT,
         name: str = "gcs-sim",
     ) -> None:
         self.world = world
@@ -628,6 +694,8 @@ class ArcosSimulator:
                 port=(first_port + k) if first_port else 0,
                 subclass=subclass,
                 watchdog=watchdog,
+                idle_timeout=idle_timeout,
+                handshake_timeout=handshake_timeout,
                 name=name,
                 on_exit=self._on_exit,
             )
