@@ -232,13 +232,15 @@ class ArcosClient:
     async def _open_session(self) -> None:
         self._last_raw = None
         first = self._future_sip()
-        self._send(codec.command_int(Cmd.OPEN, 1))
-        if self.request_config:
-            self.config = await self._request_config()
         try:
+            self._send(codec.command_int(Cmd.OPEN, 1))
+            if self.request_config:
+                self.config = await self._request_config()
             await asyncio.wait_for(asyncio.shield(first), max(1.0, self.link_timeout))
         except TimeoutError:
             raise HandshakeError(f"{self.url}: no SIP after OPEN") from None
+        finally:
+            self._forget(first)
         self.is_open = True
         self._last_sip_time = time.monotonic()
 
@@ -315,6 +317,8 @@ class ArcosClient:
                     self._dispatch(pkt)
         except LinkClosed as exc:
             self._lost(str(exc))
+        except Exception as exc:  # any transport failure is a lost link, said once
+            self._lost(f"{type(exc).__name__}: {exc}")
 
     async def _monitor(self) -> None:
         """Every 50 ms: abandon a frame stuck for 100 ms (like ARIA), detect link loss, and
@@ -339,7 +343,7 @@ class ArcosClient:
                     self._last_motion_send = now
                 elif now - self._last_send >= self.keepalive:
                     self._send(codec.command(Cmd.PULSE))
-            except LinkClosed as exc:
+            except (LinkClosed, OSError) as exc:
                 self._lost(str(exc))
 
     def _lost(self, reason: str) -> None:
@@ -444,6 +448,15 @@ class ArcosClient:
             except Exception:
                 log.exception("on_sip callback failed")
 
+    def _forget(self, fut: asyncio.Future) -> None:
+        """Drop a SIP waiter nobody awaits any more (and its exception, so asyncio keeps quiet)."""
+        self._waiters = [(f, p) for f, p in self._waiters if f is not fut]
+        if fut.done():
+            if not fut.cancelled():
+                fut.exception()
+        else:
+            fut.cancel()
+
     def _future_sip(self, predicate: Callable[[SipSample], bool] | None = None) -> asyncio.Future:
         fut = asyncio.get_running_loop().create_future()
         self._waiters.append((fut, predicate))
@@ -459,7 +472,7 @@ class ArcosClient:
         try:
             return await asyncio.wait_for(fut, timeout)
         finally:
-            self._waiters = [(f, p) for f, p in self._waiters if f is not fut]
+            self._forget(fut)
 
     @property
     def pose(self) -> tuple[float, float, float]:

@@ -3,6 +3,11 @@
 The runner is synchronous (a 100 ms wall-clock tick in its own thread); the ARCOS client is
 asyncio. Each link runs its client on a private event loop in a daemon thread and exposes the
 runner's blocking/non-blocking calls on top of it.
+
+A link is healthy while SIPs arrive: it is lost at the end of the stream or after
+`link_timeout` s without a SIP, and from then on `pose()` and `velocity()` are NaN (never the
+last pose as if fresh) until the link has reconnected, which it tries every second. Each loss and
+each regain is one log line; nothing of asyncio's machinery reaches the operator.
 """
 
 from __future__ import annotations
@@ -66,13 +71,11 @@ class ArcosRobotLink:
         self._loop = loop
 
     def _run(self, coro, timeout: float):
+        """Run `coro` on the link's loop; its timeout (and cancellation) happen in the loop, so
+        nothing is left half-cancelled when this returns."""
         assert self._loop is not None
-        fut = asyncio.run_coroutine_threadsafe(coro, self._loop)
-        try:
-            return fut.result(timeout)
-        except TimeoutError:
-            fut.cancel()
-            raise
+        fut = asyncio.run_coroutine_threadsafe(asyncio.wait_for(coro, timeout), self._loop)
+        return fut.result(timeout + 5.0)
 
     # ------------------------------------------------------------------ RobotLink
 
@@ -111,6 +114,7 @@ class ArcosRobotLink:
             await client.wait_sip(1.0)
 
     def _on_lost(self, reason: str) -> None:
+        self._command = (0.0, 0.0)  # never resume an old command by itself after a reconnect
         if self._closed or not self.reconnect or self._loop is None:
             return
         if self._reconnect_task is None or self._reconnect_task.done():
@@ -127,7 +131,7 @@ class ArcosRobotLink:
                 await client.enable(True)
                 v, w = self._command
                 client.set_velocity(v, w)
-                log.info("%s: reconnected", self.url)
+                log.warning("%s: link regained", self.url)
                 return
             except (ArcosError, OSError) as exc:
                 log.debug("%s: reconnect failed: %s", self.url, exc)
@@ -149,12 +153,14 @@ class ArcosRobotLink:
             client.set_velocity(v, omega)
 
     def pose(self) -> tuple[float, float, float]:
-        if self.client is None:
+        """Latest odometry (m, m, rad); NaN while the link is not healthy."""
+        if not self.healthy():
             return (math.nan, math.nan, math.nan)
         return self.client.pose
 
     def velocity(self) -> tuple[float, float]:
-        if self.client is None:
+        """Latest measured (v m/s, ω rad/s); NaN while the link is not healthy."""
+        if not self.healthy():
             return (math.nan, math.nan)
         return self.client.velocity
 
@@ -170,8 +176,7 @@ class ArcosRobotLink:
         if self._loop is None:
             return
         try:
-            if self.client is not None:
-                self._run(self._close(), 3.0)
+            self._run(self._close(), 3.0)
         except (TimeoutError, ArcosError, OSError) as exc:
             log.warning("%s: close: %s", self.url, exc)
         finally:
@@ -184,8 +189,12 @@ class ArcosRobotLink:
             self._loop = None
 
     async def _close(self) -> None:
-        if self._reconnect_task is not None:
-            self._reconnect_task.cancel()
+        """End a reconnect in progress (waiting for it: no task is destroyed pending), then
+        ENABLE 0 and CLOSE the session."""
+        task = self._reconnect_task
+        if task is not None:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
         if self.client is not None:
             await self.client.close()
 
