@@ -115,6 +115,7 @@ class ArcosEndpoint:
         self.watchdog_trips = 0
         self.dropped_clients = 0  # TCP clients dropped for silence or not reading
         self.bad_packets = 0  # packets whose handling failed (dropped)
+        self.rx_bytes = 0  # bytes received from clients, all sessions
         self._server: asyncio.base_events.Server | None = None
         self._busy = False
         self._closing = False
@@ -226,6 +227,7 @@ class ArcosEndpoint:
                 data = await reader.read(4096)  # no wait_for: see drivers/arcos/transport.py
                 if not data:
                     break
+                self.rx_bytes += len(data)
                 self._rx_time = time.monotonic()
                 for pkt in decoder.feed(data):
                     if self._handle(pkt) == "close":
@@ -271,6 +273,7 @@ class ArcosEndpoint:
                 return
             except OSError:
                 return
+            self.rx_bytes += len(data)
             self._pty_last_rx = time.monotonic()
             if self._write is None:
                 self._begin(write)
