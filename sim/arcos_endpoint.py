@@ -148,6 +148,18 @@ class ArcosEndpoint:
         self.last_command = self.clock()
         self.commands_seen = []
         self.max_vel, self.max_rvel = self._top_speeds()
+        mdl = self._model()
+        if mdl is not None:  # each connection starts from the model's limits (like MobileSim)
+            with contextlib.suppress(Exception):
+                self.world.set_limits(
+                    self.index,
+                    max_speed=mdl.max_speed,
+                    max_rot_speed=mdl.max_rot_speed,
+                    accel=mdl.accel,
+                    decel=mdl.decel,
+                    rot_accel=mdl.rot_accel,
+                    rot_decel=mdl.rot_decel,
+                )
 
     def _top_speeds(self) -> tuple[float, float]:
         """The model's absolute maxima (mm/s, deg/s): the firmware's TransVelTop/RotVelTop."""

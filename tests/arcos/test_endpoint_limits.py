@@ -121,3 +121,19 @@ async def test_client_that_never_reads_is_dropped_with_bounded_buffer(sim):
     assert peak <= MAX_UNSENT + 256, peak
     await wait_for(lambda: not ep.busy and ep._server is not None, 2.0)
     await served(sim.urls[0])
+
+
+async def test_each_connection_starts_from_the_models_limits(sim):
+    """A client's SETV/SETA do not outlive its session (MobileSim's per-connection values)."""
+    c = await open_session(sim.urls[0])
+    c.send(codec.command_int(Cmd.SETV, 20) + codec.command_int(Cmd.SETA, 1))
+    await wait_for(lambda: sim.world.limits(0)["max_speed"] < 0.05, 1.0)
+    c.send(codec.command_int(Cmd.CLOSE, 1))
+    assert await c.wait_eof(2.0)
+    await c.close()
+    ep = sim.endpoints[0]
+    await wait_for(lambda: not ep.busy and ep._server is not None, 2.0)
+    c = await open_session(sim.urls[0])
+    assert sim.world.limits(0)["max_speed"] == pytest.approx(0.75)
+    assert sim.world.limits(0)["accel"] == pytest.approx(0.3)
+    await c.close()

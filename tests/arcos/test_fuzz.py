@@ -145,10 +145,12 @@ async def fuzz(ep, count: int, seed: int, deadline: float) -> dict:
 
 
 async def valid_session(url: str) -> float:
-    """A well-behaved client: handshake, enable, drive; returns the speed it saw (m/s)."""
+    """A well-behaved client: handshake, the robot back at its start (the fuzz may have put it
+    in a wall), enable, drive; returns the speed it saw (m/s)."""
     client = ArcosClient(url)
     await client.connect()
     try:
+        client.sim_reset()
         await client.enable(True)
         client.set_velocity(0.2, 0.0)
         sample = await client.wait_sip(3.0, lambda s: s.v > 0.1)
