@@ -1,11 +1,11 @@
-"""Byte transports for the ARCOS client: TCP (asyncio streams) and serial/pty/pyserial URLs.
+"""The ARCOS client's byte transport: drivers/transport.py's blocking TCP or serial transport,
+handed to asyncio by one reader thread.
 
-Every transport offers the same small asyncio interface: ``await read() -> bytes`` (waits for
-data; raises :class:`LinkClosed` at end of stream), ``write(data)``,
-``drain_input()`` and ``await close()``.
-
-URLs: ``tcp://HOST:PORT``; ``serial:///dev/ttyX?baud=9600`` (or a bare device path);
-pyserial's own URLs (``socket://``, ``rfc2217://``, ``loop://``).
+The adapter offers ``await read() -> bytes`` (waits for data; raises :class:`LinkClosed` at the
+end of the stream or on failure), ``write(data)``, ``drain_input()`` and ``await close()``.
+Why one blocking layer under both protocols: the CommBox client is synchronous and pyserial is
+blocking anyway, so a thread per ARCOS link (a few per run) keeps one implementation of
+connecting, reading, writing and failing for every URL (docs/protocols/arcos.md, "Transports").
 """
 
 from __future__ import annotations
@@ -15,10 +15,12 @@ import contextlib
 import threading
 from typing import Protocol
 
+from drivers import transport as blocking
 from drivers.arcos.codec import ArcosError
 from drivers.urls import parse_link_url
 
 DEFAULT_BAUD = 9600
+POLL = 0.05  # s the reader thread waits per read: how soon close() ends it
 
 
 class LinkClosed(ArcosError):
@@ -37,134 +39,92 @@ class ByteTransport(Protocol):
     async def close(self) -> None: ...
 
 
-class TcpTransport:
-    is_serial = False
+class AsyncTransport:
+    """A blocking transport read by a daemon thread that hands bytes to the event loop."""
 
-    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self._reader = reader
-        self._writer = writer
-        self._closed = False
-
-    @classmethod
-    async def connect(cls, host: str, port: int, timeout: float = 3.0) -> TcpTransport:
-        try:
-            reader, writer = await asyncio.wait_for(asyncio.open_connection(host, port), timeout)
-        except (OSError, TimeoutError) as exc:
-            raise LinkClosed(f"cannot connect to tcp://{host}:{port}: {exc}") from None
-        return cls(reader, writer)
-
-    async def read(self) -> bytes:
-        # no wait_for here: cancelling wait_for(StreamReader.read) can hang on Python 3.11
-        if self._closed:
-            raise LinkClosed("transport closed")
-        try:
-            data = await self._reader.read(4096)
-        except (OSError, asyncio.IncompleteReadError) as exc:
-            raise LinkClosed(f"connection lost: {exc}") from None
-        if not data:
-            raise LinkClosed("connection closed by the robot")
-        return data
-
-    def write(self, data: bytes) -> None:
-        if self._closed or self._writer.is_closing():
-            raise LinkClosed("connection closed")
-        self._writer.write(data)
-
-    def drain_input(self) -> None:
-        buf = getattr(self._reader, "_buffer", None)
-        if isinstance(buf, bytearray):
-            buf.clear()
-
-    async def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        self._writer.close()
-        with contextlib.suppress(Exception):
-            await asyncio.wait_for(self._writer.wait_closed(), 1.0)
-
-
-class SerialTransport:
-    """A pyserial port read by a daemon thread that hands bytes to the event loop."""
-
-    is_serial = True
-
-    def __init__(self, port) -> None:
-        self._port = port
+    def __init__(self, link: blocking.Transport) -> None:
+        self._link = link
+        self.is_serial = link.is_serial
         self._loop = asyncio.get_running_loop()
-        self._queue: asyncio.Queue[bytes | None] = asyncio.Queue()
+        self._queue: asyncio.Queue[bytes | str] = asyncio.Queue()
         self._closed = False
-        self._thread = threading.Thread(target=self._pump, name="arcos-serial-rx", daemon=True)
+        self._thread = threading.Thread(target=self._pump, name=f"arcos-rx {link.name}")
+        self._thread.daemon = True
         self._thread.start()
 
-    @classmethod
-    async def open(cls, url: str, baud: int = DEFAULT_BAUD) -> SerialTransport:
-        import serial
-
-        try:
-            port = serial.serial_for_url(
-                url, baudrate=baud, bytesize=8, parity="N", stopbits=1, timeout=0.05
-            )
-        except (OSError, ValueError, serial.SerialException) as exc:
-            raise LinkClosed(f"cannot open serial port {url}: {exc}") from None
-        return cls(port)
-
     def _pump(self) -> None:
-        port = self._port
         while not self._closed:
             try:
-                data = port.read(max(1, min(4096, port.in_waiting or 1)))
-            except Exception:  # device gone, port closed under us
-                data = None
+                data: bytes | str = self._link.read(POLL)
+            except blocking.TransportError as exc:  # the reason, then the end
+                data = str(exc).removeprefix(f"{self._link.name}: ")
             if self._closed:
-                return
-            if data is None:
-                self._loop.call_soon_threadsafe(self._queue.put_nowait, None)
                 return
             if data:
                 try:
                     self._loop.call_soon_threadsafe(self._queue.put_nowait, data)
-                except RuntimeError:  # loop closed
+                except RuntimeError:  # the loop is closed
                     return
+            if isinstance(data, str):
+                return
 
     async def read(self) -> bytes:
         if self._closed:
             raise LinkClosed("transport closed")
         data = await self._queue.get()
-        if data is None:
-            raise LinkClosed("serial device lost")
+        if isinstance(data, str):
+            self._queue.put_nowait(data)  # every later read fails the same way
+            raise LinkClosed(data)
         return data
 
     def write(self, data: bytes) -> None:
         if self._closed:
             raise LinkClosed("transport closed")
         try:
-            self._port.write(data)
-        except Exception as exc:
-            raise LinkClosed(f"serial write failed: {exc}") from None
+            self._link.write(data)
+        except blocking.TransportError as exc:
+            raise LinkClosed(str(exc).removeprefix(f"{self._link.name}: ")) from None
 
     def drain_input(self) -> None:
+        """Forget what arrived so far (ARIA drains input after the serial preamble)."""
         while not self._queue.empty():
-            if self._queue.get_nowait() is None:
-                self._queue.put_nowait(None)
+            data = self._queue.get_nowait()
+            if isinstance(data, str):
+                self._queue.put_nowait(data)
                 break
-        with contextlib.suppress(Exception):
-            self._port.reset_input_buffer()
+        with contextlib.suppress(blocking.TransportError):
+            self._link.reset_input()
 
     async def close(self) -> None:
         if self._closed:
             return
         self._closed = True
-        with contextlib.suppress(Exception):
-            self._port.close()
-        await asyncio.get_running_loop().run_in_executor(None, self._thread.join, 1.0)
+        await asyncio.get_running_loop().run_in_executor(None, self._thread.join, 2 * POLL + 1)
+        self._link.close()
 
 
-async def open_transport(url: str, timeout: float = 3.0) -> TcpTransport | SerialTransport:
-    """Connect to the robot at `url` (parsed by drivers.urls); ValueError for a malformed URL."""
+async def open_transport(url: str, timeout: float = 3.0) -> AsyncTransport:
+    """Connect to the robot at `url` (tcp://, serial://, a /dev path, pyserial URLs); raises
+    ValueError for a malformed URL and LinkClosed when the link cannot be opened."""
     link = parse_link_url(url)
-    if link.scheme == "tcp" and not link.mavlink:
-        return await TcpTransport.connect(link.host, link.port, timeout)
-    if link.is_serial and not link.mavlink:
-        return await SerialTransport.open(link.serial_target(), link.baud or DEFAULT_BAUD)
-    raise ValueError(f"{url!r}: a robot link is tcp://HOST:PORT, serial:///dev/DEVICE or pyserial")
+    if link.mavlink or not (link.scheme == "tcp" or link.is_serial):
+        raise ValueError(
+            f"{url!r}: a robot link is tcp://HOST:PORT, serial:///dev/DEVICE or pyserial"
+        )
+    opening = asyncio.get_running_loop().run_in_executor(
+        None,
+        lambda: blocking.open_transport(link, default_baud=DEFAULT_BAUD, connect_timeout=timeout),
+    )
+    try:
+        raw = await asyncio.shield(opening)
+    except blocking.TransportError as exc:
+        raise LinkClosed(str(exc)) from None
+    except asyncio.CancelledError:  # gave up waiting: close the link if it opens after all
+        opening.add_done_callback(_close_if_opened)
+        raise
+    return AsyncTransport(raw)
+
+
+def _close_if_opened(opening: asyncio.Future) -> None:
+    if not opening.cancelled() and opening.exception() is None:
+        opening.result().close()
