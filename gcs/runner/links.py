@@ -30,7 +30,8 @@ class RobotLink(Protocol):
 
 
 def open_link(url: str) -> RobotLink:
-    """A robot link for a URL (tcp://host:port, serial:///dev/ttyX, pyserial URLs)."""
+    """A robot link for a URL (tcp://host:port, serial:///dev/ttyX, pyserial URLs); a URL that
+    is malformed or names no robot link is a ValueError with one line (drivers/urls.py)."""
     from gcs.runner.arcos_link import ArcosRobotLink
 
     return ArcosRobotLink(url)

@@ -127,3 +127,17 @@ def test_link_errors_print_one_plain_line_each():
     assert lines[0].startswith("open failed: cannot connect to tcp://127.0.0.1:1")
     assert lines[1].startswith("open failed: tcp://127.0.0.1:") and "no ARCOS session" in lines[1]
     assert lines[2].startswith(f"{lines[2].split(': ')[0]}: link lost: connection ")
+
+
+@pytest.mark.parametrize(
+    ("url", "says"),
+    [
+        ("serial:/dev/ttyUSB0", "did you mean serial:///dev/ttyUSB0?"),
+        ("tcp://127.0.0.1", "expected tcp://HOST:PORT"),
+        ("sim://", "a robot link is tcp://HOST:PORT"),
+        ("mavlink+tcp://127.0.0.1:5760", "a robot link is tcp://HOST:PORT"),
+    ],
+)
+def test_a_link_with_a_bad_url_is_refused_at_once(url, says):
+    with pytest.raises(ValueError, match=says.replace("?", r"\?")):
+        ArcosRobotLink(url)
