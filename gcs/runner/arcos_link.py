@@ -104,18 +104,23 @@ class ArcosRobotLink:
             )
         await client.enable(True)
         if initial_pose is not None:
-            pose = tuple(float(v) for v in initial_pose)
-            if self.simulator:
-                # SIM_SET_POSE carries whole mm and degrees: use exactly what it sets
-                pose = (
-                    round(pose[0] * 1000) / 1000,
-                    round(pose[1] * 1000) / 1000,
-                    math.radians(round(math.degrees(pose[2]))),
-                )
-                client.sim_set_pose(*pose)
-            await client.set_odometry(pose)
+            await self._place(client, initial_pose)
         else:
             await client.wait_sip(1.0)
+
+    async def _place(self, client: ArcosClient, pose) -> None:
+        """On a simulator put the robot at `pose` (SIM_SET_POSE); then SETO with `pose` as the
+        origin, so that odometry reads `pose` there."""
+        pose = tuple(float(v) for v in pose)
+        if self.simulator:
+            # SIM_SET_POSE carries whole mm and degrees: use exactly what it sets
+            pose = (
+                round(pose[0] * 1000) / 1000,
+                round(pose[1] * 1000) / 1000,
+                math.radians(round(math.degrees(pose[2]))),
+            )
+            client.sim_set_pose(*pose)
+        await client.set_odometry(pose)
 
     def _on_lost(self, reason: str) -> None:
         self._command = (0.0, 0.0)  # never resume an old command by itself after a reconnect
@@ -130,9 +135,12 @@ class ArcosRobotLink:
             client = self.client
             if client is None or self._closed:
                 return
+            last = client.pose
             try:
                 await client.reconnect()
                 await client.enable(True)
+                if self.simulator:  # a restarted simulator has the robot at its start: put
+                    await self._place(client, last)  # it back where the run last saw it
                 v, w = self._command
                 client.set_velocity(v, w)
                 log.warning("%s: link regained", self.url)

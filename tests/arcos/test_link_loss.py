@@ -141,3 +141,37 @@ def test_link_errors_print_one_plain_line_each():
 def test_a_link_with_a_bad_url_is_refused_at_once(url, says):
     with pytest.raises(ValueError, match=says.replace("?", r"\?")):
         ArcosRobotLink(url)
+
+
+def test_restarted_simulator_gets_the_robot_back_where_the_run_saw_it():
+    """A simulator that restarts has the robot at its start pose; on reconnect the link puts it
+    back at the last pose it reported, so the world and the run's log agree again."""
+    import asyncio
+
+    from sim.arcos_endpoint import ArcosSimulator, build_world
+    from tests.arcos.conftest import wait_for
+
+    where = (0.4, -0.3, math.radians(20))
+
+    async def main():
+        loop = asyncio.get_running_loop()
+        sim = await ArcosSimulator(build_world(1), first_port=PORT + 1).start()
+        link = ArcosRobotLink(sim.urls[0])
+        try:
+            await loop.run_in_executor(None, link.open, where)
+            await sim.stop()  # the simulator goes away ...
+            await wait_for(lambda: not link.healthy(), 2 * LINK_TIMEOUT)
+            world = build_world(1)  # ... and comes back with the robot at its start (1, 0)
+            sim = await ArcosSimulator(world, first_port=PORT + 1).start()
+            await wait_for(link.healthy, 6.0)
+            await wait_for(lambda: abs(link.pose()[0] - where[0]) < 0.01, 2.0)
+            true = world.true_poses()[0]
+            assert math.hypot(true[0] - where[0], true[1] - where[1]) < 0.01, true
+            assert abs(true[2] - where[2]) < math.radians(1)
+            x, y, th = link.pose()
+            assert math.hypot(x - where[0], y - where[1]) < 0.01 and abs(th - where[2]) < 0.02
+        finally:
+            await loop.run_in_executor(None, link.close)
+            await sim.stop()
+
+    asyncio.run(main())
