@@ -18,6 +18,8 @@ import math
 import sys
 
 from drivers.arcos.client import ArcosClient, normalize_angle
+from drivers.arcos.codec import ArcosError
+from drivers.urls import parse_link_url
 
 
 def _emit(**kw) -> None:
@@ -129,12 +131,20 @@ def main(argv=None) -> int:
     pd.add_argument("--v", type=float, default=0.2)
     pd.add_argument("--omega", type=float, default=0.0)
     a = p.parse_args(argv)
-    if a.cmd == "info":
-        return asyncio.run(info(a.url))
-    if a.cmd == "square":
-        start = tuple(float(t) for t in a.start.split(",")) if a.start else None
-        return asyncio.run(square(a.url, a.side, a.speed, a.turn, start))
-    return asyncio.run(drive(a.url, a.v, a.omega))
+    try:
+        parse_link_url(a.url)
+        start = tuple(float(t) for t in a.start.split(",")) if getattr(a, "start", None) else None
+    except ValueError as exc:
+        p.error(str(exc))  # one line, exit status 2
+    try:
+        if a.cmd == "info":
+            return asyncio.run(info(a.url))
+        if a.cmd == "square":
+            return asyncio.run(square(a.url, a.side, a.speed, a.turn, start))
+        return asyncio.run(drive(a.url, a.v, a.omega))
+    except (ArcosError, ValueError) as exc:
+        print(f"{p.prog}: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

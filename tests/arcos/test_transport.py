@@ -127,3 +127,26 @@ def test_end_of_stream_is_one_reason(echo_server):
         await link.close()
 
     asyncio.run(main())
+
+
+@pytest.mark.parametrize(
+    ("url", "status", "says"),
+    [
+        ("serial:/dev/ttyUSB0", 2, "did you mean serial:///dev/ttyUSB0?"),
+        ("tcp://127.0.0.1:1", 1, "cannot connect to tcp://127.0.0.1:1"),
+        ("/dev/no-such-tty", 1, "cannot open /dev/no-such-tty"),
+    ],
+)
+def test_arcos_tool_says_what_is_wrong_in_one_line(url, status, says):
+    import subprocess
+    import sys
+
+    from tests.arcos.test_tcp_process import ROOT
+
+    out = subprocess.run(
+        [sys.executable, "-m", "drivers.arcos", "info", url],
+        cwd=ROOT, capture_output=True, text=True, timeout=30,
+    )  # fmt: skip
+    assert out.returncode == status
+    assert says in out.stderr and "Traceback" not in out.stderr
+    assert len([line for line in out.stderr.splitlines() if "usage:" not in line]) == 1
