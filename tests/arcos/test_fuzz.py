@@ -199,6 +199,36 @@ async def test_fuzzed_endpoint_stays_up_and_flat():
     assert after.rss_kib - before.rss_kib < 8 * 1024, (before, after)  # flat: < 8 MiB
 
 
+async def test_fuzzed_pty_endpoint_stays_up():
+    """The same packets into the endpoint's pty (what ``gcs sim --pty`` serves); replies are
+    left unread, so the endpoint also meets a full pty buffer. Then a client over pyserial."""
+    async with ArcosSimulator(build_world(1), pty=True) as sim:
+        ep = sim.endpoints[0]
+        fd = os.open(ep.device, os.O_RDWR | os.O_NONBLOCK | os.O_NOCTTY)
+        gen = packets(random.Random(5))
+        rx0, wire = ep.rx_bytes, 0
+        try:
+            for _ in range(150):  # 30 000 packets, never more than 4 KiB ahead of the endpoint
+                batch = memoryview(b"".join(next(gen) for _ in range(200)))
+                while batch:
+                    try:
+                        n = os.write(fd, batch)
+                    except BlockingIOError:
+                        n = 0
+                    batch = batch[n:]
+                    wire += n
+                    while ep.rx_bytes - rx0 < wire - 4096:
+                        await asyncio.sleep(0.001)
+                    if not n:
+                        await asyncio.sleep(0.001)
+            while ep.rx_bytes - rx0 < wire:
+                await asyncio.sleep(0.001)
+        finally:
+            os.close(fd)
+        assert ep.rx_bytes - rx0 == wire > 30_000 * 10
+        assert await valid_session(ep.url) > 0.1
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--packets", type=int, default=2_000_000)
