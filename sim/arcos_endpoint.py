@@ -236,7 +236,7 @@ class ArcosEndpoint:
         self._tcp_decoder = decoder
         try:
             while not self._closing:
-                data = await reader.read(4096)  # no wait_for: see drivers/arcos/transport.py
+                data = await reader.read(4096)  # no wait_for: cancelling it can hang on 3.11
                 if not data:
                     break
                 self.rx_bytes += len(data)
