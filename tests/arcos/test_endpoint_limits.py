@@ -137,3 +137,33 @@ async def test_each_connection_starts_from_the_models_limits(sim):
     assert sim.world.limits(0)["max_speed"] == pytest.approx(0.75)
     assert sim.world.limits(0)["accel"] == pytest.approx(0.3)
     await c.close()
+
+
+def test_gcs_sim_keeps_serving_after_battest_out_of_range():
+    """The reproduction of issue 16 item 6 against ``gcs sim --robots 1`` itself."""
+    import subprocess
+    import sys
+
+    from drivers.arcos.codec import PacketDecoder
+    from tests.arcos.test_tcp_process import ROOT
+
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "sim", "--robots", "1", "--port", "0"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        url = sim.stdout.readline().strip().split(": ")[1]
+        host, port = url.removeprefix("tcp://").split(":")
+        with socket.create_connection((host, int(port)), timeout=5.0) as conn:
+            conn.sendall(HANDSHAKE + codec.command_int(Cmd.BATTEST, 256))
+            decoder, sips = PacketDecoder(), []
+            while len(sips) < 5:  # the SIPs before and after BATTEST
+                data = conn.recv(4096)
+                assert data, "gcs sim hung up"
+                sips += [p for p in decoder.feed(data) if p.id in codec.SIP_TYPES]
+        assert codec.parse_sip(sips[-1].payload).battery == 255
+        assert sim.poll() is None
+    finally:
+        sim.kill()
+        _, err = sim.communicate()
+    assert "ubyte format" not in err and "Traceback" not in err
