@@ -53,7 +53,8 @@ IDLE_TIMEOUT = 8.0
 HANDSHAKE_TIMEOUT = 10.0
 """s from accept to OPEN before a TCP client is dropped (MobileSim's SYNC_TIMEOUT)."""
 MAX_UNSENT = 256 * 1024
-"""bytes queued for a TCP client that does not read (about 8 min of SIPs) before it is dropped."""
+"""bytes queued in the endpoint for a TCP client that does not read before it is dropped: about
+7 min of 65-byte SIPs at 10 Hz, after what the kernel buffers."""
 BATTERY_DV = 125
 """simulated battery (decivolts) while no BATTEST value is set."""
 SONAR_MAX_MM = 5000
