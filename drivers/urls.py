@@ -81,6 +81,18 @@ def parse_link_url(text: str) -> LinkUrl:
     return _parse_plain(text, text, allow_udp=False)
 
 
+def parse_robot_link_url(text: str) -> LinkUrl:
+    """`parse_link_url`, refusing what cannot carry ARCOS to a robot (``sim://``, MAVLink):
+    for ``--robot N=URL`` and the robot links themselves."""
+    url = parse_link_url(text)
+    if url.mavlink or not (url.scheme == "tcp" or url.is_serial):
+        raise ValueError(
+            f"{url.text!r}: a robot link is tcp://HOST:PORT, serial:///dev/DEVICE?baud=N, "
+            "a /dev/ path or a pyserial URL"
+        )
+    return url
+
+
 def _parse_plain(url: str, text: str, *, allow_udp: bool) -> LinkUrl:
     parts = urllib.parse.urlsplit(url)
     scheme = parts.scheme.lower()

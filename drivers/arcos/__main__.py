@@ -19,7 +19,7 @@ import sys
 
 from drivers.arcos.client import ArcosClient, normalize_angle
 from drivers.arcos.codec import ArcosError
-from drivers.urls import parse_link_url
+from drivers.urls import parse_robot_link_url
 
 
 def _emit(**kw) -> None:
@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     pd.add_argument("--omega", type=float, default=0.0)
     a = p.parse_args(argv)
     try:
-        parse_link_url(a.url)
+        parse_robot_link_url(a.url)
         start = tuple(float(t) for t in a.start.split(",")) if getattr(a, "start", None) else None
     except ValueError as exc:
         p.error(str(exc))  # one line, exit status 2

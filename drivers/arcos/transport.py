@@ -17,7 +17,7 @@ from typing import Protocol
 
 from drivers import transport as blocking
 from drivers.arcos.codec import ArcosError
-from drivers.urls import parse_link_url
+from drivers.urls import parse_robot_link_url
 
 DEFAULT_BAUD = 9600
 POLL = 0.05  # s the reader thread waits per read: how soon close() ends it
@@ -106,11 +106,7 @@ class AsyncTransport:
 async def open_transport(url: str, timeout: float = 3.0) -> AsyncTransport:
     """Connect to the robot at `url` (tcp://, serial://, a /dev path, pyserial URLs); raises
     ValueError for a malformed URL and LinkClosed when the link cannot be opened."""
-    link = parse_link_url(url)
-    if link.mavlink or not (link.scheme == "tcp" or link.is_serial):
-        raise ValueError(
-            f"{url!r}: a robot link is tcp://HOST:PORT, serial:///dev/DEVICE or pyserial"
-        )
+    link = parse_robot_link_url(url)
     opening = asyncio.get_running_loop().run_in_executor(
         None,
         lambda: blocking.open_transport(link, default_baud=DEFAULT_BAUD, connect_timeout=timeout),

@@ -21,7 +21,7 @@ import time
 
 from drivers.arcos.client import ArcosClient
 from drivers.arcos.codec import ArcosError
-from drivers.urls import parse_link_url
+from drivers.urls import parse_robot_link_url
 
 log = logging.getLogger(__name__)
 
@@ -40,9 +40,7 @@ class ArcosRobotLink:
         reconnect: bool = True,
         simulator: bool | None = None,
     ) -> None:
-        link = parse_link_url(url)  # ValueError with one line for a malformed URL
-        if link.mavlink or not (link.scheme == "tcp" or link.is_serial):
-            raise ValueError(f"{url!r}: a robot link is tcp://HOST:PORT or serial:///dev/DEVICE")
+        parse_robot_link_url(url)  # ValueError with one line for a malformed URL
         self.url = url
         self.open_timeout = open_timeout
         self.link_timeout = link_timeout

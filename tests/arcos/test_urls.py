@@ -74,3 +74,23 @@ def test_refused_forms_get_one_line_naming_the_url(text, says):
     assert says in message and "\n" not in message
     if text:
         assert repr(text.strip()) in message or text in message
+
+
+@pytest.mark.parametrize("text", ["sim://", "mavlink+tcp://127.0.0.1:5760", "mavlink:udpin:x:1"])
+def test_robot_links_refuse_what_cannot_carry_arcos(text):
+    from drivers.urls import parse_robot_link_url
+
+    with pytest.raises(ValueError, match="a robot link is tcp://HOST:PORT"):
+        parse_robot_link_url(text)
+
+
+def test_robot_links_accept_tcp_and_serial_forms():
+    from drivers.urls import parse_robot_link_url
+
+    for text in (
+        "tcp://127.0.0.1:8101",
+        "/dev/ttyS0",
+        "serial:///dev/ttyUSB0?baud=9600",
+        "loop://",
+    ):
+        assert parse_robot_link_url(text).text == text
