@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
+import signal
 import sys
-from pathlib import Path
+import time
 
-from gcs.cli import UsageError
-from gcs.commands.common import load_experiment, parse_robot_links, parse_robot_list
+from gcs.commands import common
+from gcs.commands.common import UsageError, load_experiment
 from gcs.experiment.paths import PATH_NAMES
 
 
@@ -17,8 +19,9 @@ def register(subparsers) -> None:
         help="run an experiment headless (lock-step on the simulator by default)",
         description="Run an experiment file headless. Lock-step on the embedded simulator by "
         "default (as fast as the CPU allows, deterministic for a seed); --realtime or any "
-        "--robot link runs on the wall clock. Prints a summary and, as its last line, the run "
-        "folder.",
+        "--robot link runs on the wall clock, with a progress line. Prints a summary and, as "
+        "its last line, the run folder. Exit status: 0 ok, 1 failed or stopped early, 2 bad "
+        "input, 3 degraded (a robot link was lost), 128+N stopped by signal N (130 Ctrl-C).",
     )
     p.add_argument(
         "experiment",
@@ -26,25 +29,30 @@ def register(subparsers) -> None:
         help="experiment file, or the name of a shipped example (gcs edf examples)",
     )
     p.add_argument(
-        "--path", choices=PATH_NAMES, default="circle", help="virtual-centre path (default: circle)"
+        "--path",
+        choices=PATH_NAMES,
+        help="virtual-centre path (default: the experiment's SIM path, else circle)",
     )
     p.add_argument(
         "--duration",
-        type=float,
+        type=common.DURATION,
         metavar="S",
-        help="seconds to run (default: the nine 10-s stages, 90 s)",
+        help="seconds to run, up to 1e6 (default: the nine 10-s stages, 90 s)",
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--seed", type=common.SEED, default=0, help="random seed, 0 to 2^32-1 (default 0)"
+    )
     p.add_argument(
         "--logs",
-        type=Path,
-        default=Path("logs"),
+        type=common.logs_dir,
+        default="logs",
         metavar="DIR",
         help="folder for run folders (default: ./logs)",
     )
     p.add_argument("--realtime", action="store_true", help="tick on the wall clock")
     p.add_argument(
         "--robots",
+        type=common.robot_ranges,
         metavar="LIST",
         help="robot numbers to run, e.g. 1,2,4 or 1-3 (default: every robot with a "
         "non-zero leader code)",
@@ -52,57 +60,70 @@ def register(subparsers) -> None:
     p.add_argument(
         "--robot",
         action="append",
+        type=common.robot_link,
         metavar="N=URL",
-        help="drive robot N over a link: tcp://HOST:PORT or serial:///dev/ttyX "
-        "(repeatable); the others stay on the embedded simulator",
+        help="drive robot N over a link: tcp://HOST:PORT, serial:///dev/ttyX?baud=9600, a "
+        "/dev/ path or a pyserial URL (repeatable); the others stay on the embedded simulator",
     )
     p.add_argument(
         "--noise",
-        type=float,
+        type=common.ODOMETRY_NOISE,
         default=0.0,
         metavar="FRAC",
-        help="odometry noise of the simulated robots, per metre and radian "
+        help="odometry noise of the simulated robots, per metre and radian, 0 to 1 "
         "(e.g. 0.0075 as MobileSim; default 0)",
     )
     p.add_argument(
         "--loss",
-        type=float,
+        type=common.BUS_LOSS,
         default=0.0,
         metavar="P",
-        help="probability that the bus drops a message between robots (default 0)",
+        help="probability in [0, 1) that the bus drops a message between robots (default 0)",
     )
     p.add_argument(
         "--delay",
-        type=float,
+        type=common.BUS_DELAY,
         default=0.0,
         metavar="SECONDS",
-        help="delay of the bus between robots, rounded to whole ticks of T = 0.1 s: a robot "
-        "hears its neighbours' messages that much older than last tick's (default 0)",
+        help="delay of the bus between robots, 0 to 60 s, rounded to whole ticks of T = 0.1 s: "
+        "a robot hears its neighbours' messages that much older than last tick's (default 0)",
     )
     p.add_argument(
         "--arena",
-        default="5x5",
+        type=common.arena,
         metavar="WxH",
-        help="walled arena of the simulator in metres, centred on the origin, or "
-        "'none' (default 5x5; the dynamic_formation example needs 14x14)",
+        help="walled arena of the simulator in metres (each side 1 to 10000), centred on the "
+        "origin, or 'none' (default: the experiment's SIM arena, else 5x5)",
     )
     p.add_argument(
         "--obstacle",
         action="append",
+        type=common.box,
         metavar="X0,Y0,X1,Y1",
-        help="a box obstacle in the simulated arena, corners in metres (repeatable)",
+        help="a box obstacle in the simulated arena, corners in metres (repeatable; replaces "
+        "the experiment's SIM obstacles; default: those)",
     )
     p.add_argument(
         "--ghost",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
         help="simulated robots pass through each other (MobileSim's ghost mode), "
-        "e.g. for oscillators that share one reference point",
+        "e.g. for oscillators that share one reference point (default: the experiment's "
+        "SIM ghost setting, else off)",
     )
-    p.add_argument("--name", help="name of the run folder (default: the experiment's)")
+    p.add_argument(
+        "--name",
+        type=common.run_name,
+        help="name of the run folder, up to 100 characters (default: the experiment's)",
+    )
     p.set_defaults(func=run)
 
 
+EXIT_OK, EXIT_FAILED, EXIT_DEGRADED = 0, 1, 3
+"""Exit statuses of `gcs run` besides 2 (bad input) and 128 + N (signal N): README."""
+
+
 def run(args: argparse.Namespace) -> int:
+    from gcs.experiment.checks import run_warnings
     from gcs.runner import RunConfig, Runner
     from gcs.runner.links import LinkError
     from gcs.runner.runner import configuration_warnings
@@ -110,17 +131,16 @@ def run(args: argparse.Namespace) -> int:
     from sim.world import WorldConfig
 
     experiment = load_experiment(args.experiment)
-    robots = parse_robot_list(args.robots) if args.robots else None
-    links = parse_robot_links(args.robot)
-    if not 0.0 <= args.loss < 1.0:
-        raise UsageError("--loss: expected a probability in [0, 1)")
-    if not 0.0 <= args.delay < float("inf"):  # also refuses nan
-        raise UsageError(f"--delay: expected a delay >= 0 in seconds, not {args.delay:g}")
-    if args.duration is not None and args.duration <= 0:
-        raise UsageError("--duration: expected a positive number of seconds")
+    robots = common.select_robots(args.robots, experiment) if args.robots else None
+    links = common.robot_links(args.robot, experiment)
+    sim = experiment.sim
+    arena = sim.arena if args.arena is None else args.arena
+    obstacles = sim.obstacles if args.obstacle is None else args.obstacle
+    ghost = sim.ghost if args.ghost is None else args.ghost
+    path = args.path or sim.path or "circle"
     config = RunConfig(
         experiment=experiment,
-        path=args.path,
+        path=path,
         duration=args.duration,
         seed=args.seed,
         logs_dir=args.logs,
@@ -128,17 +148,19 @@ def run(args: argparse.Namespace) -> int:
         robots=robots,
         links=links,
         world=WorldConfig(
-            arena=parse_arena(args.arena),
-            obstacles=tuple(parse_box(text) for text in args.obstacle or ()),
+            arena=arena,
+            obstacles=tuple(obstacles),
             odometry_noise=args.noise,
             seed=args.seed,
-            robot_collisions=not args.ghost,
+            robot_collisions=not ghost,
         ),
         bus_loss=args.loss,
         bus_delay=args.delay,
         name=args.name,
     )
-    for warning in configuration_warnings(config):
+    warnings = configuration_warnings(config)
+    warnings += run_warnings(experiment, config.robots, path, arena, ghost)
+    for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
     try:
         runner = Runner(config)
@@ -148,48 +170,125 @@ def run(args: argparse.Namespace) -> int:
     running = [int(r) + 1 for r in runner.rows]
     print(
         f"experiment {experiment.name}: {experiment.n} robots in the file, running "
-        f"{', '.join(map(str, running))}; path {args.path}; seed {args.seed}; {clock}"
+        f"{', '.join(map(str, running))}; path {path}; seed {args.seed}; {clock}",
+        flush=True,
     )
+    progress = Progress(runner.duration) if runner.realtime else None
+    config.on_tick = progress
     try:
         result = runner.run()
     except LinkError as exc:
         print(f"gcs: error: {exc}; no run folder written", file=sys.stderr)
-        return 1
-    speed = result.sim_time / result.wall_time if result.wall_time > 0 else float("inf")
-    print(
+        return EXIT_FAILED
+    except OSError as exc:
+        print(f"gcs: error: cannot write the run's logs: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        if progress is not None:
+            progress.close()
+    for line in summary(result, runner.duration, bool(links)):
+        print(line)
+    print(result.run_dir, flush=True)
+    if getattr(result, "stopped_early", False) and common.received_signal() is None:
+        return EXIT_FAILED
+    if any(kind == "lost" for _, _, kind in getattr(result, "link_events", [])):
+        return EXIT_DEGRADED
+    return EXIT_OK
+
+
+def _metres(value: float, why: str) -> str:
+    return f"{value:.3f} m" if math.isfinite(value) else f"n/a ({why})"
+
+
+def summary(result, duration: float, with_links: bool) -> list[str]:
+    """The one-screen summary of a run: no 'nan' anywhere, 'n/a' and why instead."""
+    speed = (
+        f"{result.sim_time / result.wall_time:.0f}x real time"
+        if result.wall_time > 0 and math.isfinite(result.sim_time / result.wall_time)
+        else "speed n/a: no wall time measured"
+    )
+    lines = [
         f"stages run: {result.stages_run} of 9   simulated time: {result.sim_time:.1f} s   "
-        f"wall time: {result.wall_time:.2f} s ({speed:.0f}x real time)"
-        + ("   stopped early" if result.stopped_early else "")
-    )
-    print(
-        f"final formation error: {result.formation_error:.3f} m   "
-        f"worst virtual-centre estimate error: {result.vc_error:.3f} m"
-    )
-    print(result.run_dir)
-    return 0
+        f"wall time: {result.wall_time:.2f} s ({speed})",
+        "final formation error: "
+        + _metres(result.formation_error, "no robot held a formation slot at the end")
+        + "   worst virtual-centre estimate error: "
+        + _metres(result.vc_error, "no robot estimated the virtual centre"),
+    ]
+    events = list(getattr(result, "link_events", []) or [])
+    if events or with_links:
+        lines.append("links: " + link_story(events))
+    if getattr(result, "stopped_early", False):
+        signum = common.received_signal()
+        reason = (
+            f"stopped by {signal.Signals(signum).name}"
+            if signum is not None
+            else getattr(result, "stop_reason", "") or "stopped"
+        )
+        lines.append(f"stopped early: {reason} at {result.sim_time:.1f} s of {duration:g} s")
+    return lines
 
 
-def parse_arena(text: str) -> tuple[float, float] | None:
-    """'5x5' → (5.0, 5.0); 'none' → None (no walls)."""
-    if text.lower() == "none":
-        return None
-    try:
-        width, height = (float(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise UsageError(
-            f"--arena: expected WxH in metres (e.g. 5x5) or none, found {text!r}"
-        ) from None
-    if width <= 0 or height <= 0:
-        raise UsageError("--arena: the width and height must be positive")
-    return width, height
+def link_story(events: list[tuple[float, int, str]]) -> str:
+    """'none lost' or, per robot, when its link was lost and regained."""
+    if not any(kind == "lost" for _, _, kind in events):
+        return "none lost"
+    by_robot: dict[int, list[str]] = {}
+    state: dict[int, str] = {}
+    for t, robot, kind in sorted(events):
+        by_robot.setdefault(robot, []).append(f"{kind} at {t:.1f} s")
+        state[robot] = kind
+    parts = []
+    for robot, story in sorted(by_robot.items()):
+        tail = "" if state[robot] == "regained" else " (still lost at the end)"
+        parts.append(f"robot {robot} " + ", ".join(story) + tail)
+    lost = sum(1 for _, _, kind in events if kind == "lost")
+    regained = sum(1 for _, _, kind in events if kind == "regained")
+    return f"{lost} lost, {regained} regained: " + "; ".join(parts)
 
 
-def parse_box(text: str) -> tuple[float, float, float, float]:
-    """'x0,y0,x1,y1' → (xmin, ymin, xmax, ymax)."""
-    try:
-        x0, y0, x1, y1 = (float(v) for v in text.split(","))
-    except ValueError:
-        raise UsageError(f"--obstacle: expected X0,Y0,X1,Y1 in metres, found {text!r}") from None
-    if x0 == x1 or y0 == y1:
-        raise UsageError(f"--obstacle: the box {text!r} has no area")
-    return min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)
+class Progress:
+    """Progress of a wall-clock run on stderr: one line rewritten in place on a terminal,
+    plain lines (every stage, every link change, every 10 s) when piped."""
+
+    TTY_PERIOD, PIPE_PERIOD = 0.25, 10.0
+    """Wall seconds between updates."""
+
+    def __init__(self, duration: float, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.duration = duration
+        self.stage = 0
+        self.lost: set[int] = set()
+        self.last = -math.inf
+        self.drawn = False
+
+    def __call__(self, snap) -> None:
+        now = time.monotonic()
+        lost = set(snap.lost_links)
+        notes = [f"robot {r} link lost" for r in sorted(lost - self.lost)]
+        notes += [f"robot {r} link regained" for r in sorted(self.lost - lost)]
+        self.lost = lost
+        changed = snap.stage != self.stage or bool(notes)
+        self.stage = snap.stage
+        period = self.TTY_PERIOD if self.tty else self.PIPE_PERIOD
+        if not changed and now - self.last < period:
+            return
+        self.last = now
+        links = "links ok" if not lost else "links lost: " + ", ".join(map(str, sorted(lost)))
+        status = f"t {snap.t:6.1f} of {self.duration:g} s   stage {snap.stage}   {links}"
+        if self.tty:
+            for note in notes:
+                self.stream.write(f"\r\x1b[K{snap.t:.1f} s: {note}\n")
+            self.stream.write(f"\r\x1b[K{status}")
+            self.drawn = True
+        else:
+            for note in notes:
+                self.stream.write(f"{snap.t:.1f} s: {note}\n")
+            self.stream.write(status + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty and self.drawn:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()

@@ -8,24 +8,38 @@ A file holds up to nine stages; each stage has four sections:
     CO#   xinit yinit vxinit vyinit alphax alphay   (m, m, m/s, m/s, 1/s^2)
 
 Tokens are whitespace-separated; blank lines are ignored. A file with fewer than nine stages
-repeats its last stage. Every error names the file, the line and what was expected.
+repeats its last stage. One optional `SIM` section (not numbered) holds the simulator settings
+the experiment needs (gcs/experiment/settings.py). Every error names the file, the line and
+what was expected.
 """
 
 from __future__ import annotations
 
 import math
 import re
+import stat
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from gcs.experiment.settings import SettingError, SimSettings, apply_line, format_lines
+
 MAX_STAGES = 9
 MAX_CODE = 16
 DF_CODES = frozenset({12, 13, 14})
 SECTIONS = ("CM", "LA", "DF", "CO")
 _HEADER = re.compile(r"^(CM|LA|DF|CO)(\d+)$", re.IGNORECASE)
+SIM_HEADER = "SIM"
+MAX_BYTES = 16 * 1024 * 1024
+"""Largest experiment file read (16 MiB): a dense nine-stage file of about 480 robots; larger
+teams use the sparse form."""
+MAX_ALPHA = 100.0
+"""Largest |alphax|, |alphay| (1/s^2): an oscillation period of at least 0.63 s, six ticks."""
+MAX_LENGTH = 1e5
+"""Largest |a|, |b|, |shift| (tenths of a metre, 10 km) and |xinit|, |yinit| (m) and speed
+(m/s) of a stage."""
 
 
 class EdfError(ValueError):
@@ -71,11 +85,12 @@ class Stage:
 
 @dataclass
 class Experiment:
-    """A named sequence of one to nine stages."""
+    """A named sequence of one to nine stages, and the simulator settings it needs."""
 
     name: str
     stages: list[Stage]
     source: str = field(default="<memory>", compare=False)
+    sim: SimSettings = field(default_factory=SimSettings)
 
     @property
     def n(self) -> int:
@@ -95,7 +110,9 @@ class _Line:
 
 
 def _lines(text: str) -> Iterator[_Line]:
-    for number, raw in enumerate(text.splitlines(), start=1):
+    """Non-blank lines, numbered as editors do: only "\\n" ends a line (a form feed or a
+    vertical tab is whitespace inside one)."""
+    for number, raw in enumerate(text.split("\n"), start=1):
         tokens = raw.replace("\x00", " ").split()
         if tokens:
             yield _Line(number, tokens)
@@ -119,21 +136,46 @@ def _whole(token: str, src: str, line: int, what: str, lo: int, hi: int | None) 
     return int(value)
 
 
+def _is_header(line: _Line) -> bool:
+    return len(line.tokens) == 1 and (
+        bool(_HEADER.match(line.tokens[0])) or line.tokens[0].upper() == SIM_HEADER
+    )
+
+
+def _sim_section(lines: list[_Line], start: int, source: str) -> tuple[SimSettings, int]:
+    """The settings of the SIM section whose header is lines[start], and the index after it."""
+    settings, j = SimSettings(), start + 1
+    while j < len(lines) and not _is_header(lines[j]):
+        try:
+            settings = apply_line(settings, lines[j].tokens)
+        except SettingError as exc:
+            raise EdfError(source, lines[j].number, str(exc)) from None
+        j += 1
+    return settings, j
+
+
 def parse_edf(text: str, source: str = "<string>", name: str | None = None) -> Experiment:
     """Parse and validate the text of an .edf file."""
-    lines = list(_lines(text))
+    lines = list(_lines(text.removeprefix("\ufeff")))
     sections: dict[int, dict[str, tuple[int, list[_Line]]]] = {}
+    sim: SimSettings | None = None
     i, n = 0, None
     if not lines:
         raise EdfError(source, None, "the file is empty; expected sections CM1, LA1, DF1, CO1")
     while i < len(lines):
         head = lines[i]
+        if _is_header(head) and head.tokens[0].upper() == SIM_HEADER:
+            if sim is not None:
+                raise EdfError(source, head.number, "section SIM appears twice")
+            sim, i = _sim_section(lines, i, source)
+            continue
         match = _HEADER.match(head.tokens[0]) if len(head.tokens) == 1 else None
         if not match:
             raise EdfError(
                 source,
                 head.number,
-                f"expected a section header (CM#, LA#, DF#, CO#), found {' '.join(head.tokens)!r}",
+                "expected a section header (CM#, LA#, DF#, CO#, SIM), found "
+                f"{' '.join(head.tokens)[:80]!r}",
             )
         kind, number = match.group(1).upper(), int(match.group(2))
         if not 1 <= number <= MAX_STAGES:
@@ -145,23 +187,25 @@ def parse_edf(text: str, source: str = "<string>", name: str | None = None) -> E
         if kind == "CM":
             body = []
             j = i + 1
-            while j < len(lines) and not _HEADER.match(lines[j].tokens[0]):
+            while j < len(lines) and not _is_header(lines[j]):
                 body.append(lines[j])
                 j += 1
             if n is None:
                 n = len(body)
             body_len = len(body)
         body = lines[i + 1 : i + 1 + body_len]
-        if kind != "CM" and (not body or _HEADER.match(body[0].tokens[0])):
+        if kind != "CM" and (not body or _is_header(body[0])):
             raise EdfError(source, head.number, f"section {kind}{number} has no values")
         stage_sections[kind] = (head.number, body)
         i += 1 + body_len
+    if not sections:
+        raise EdfError(source, None, "no stages; expected sections CM1, LA1, DF1, CO1")
     numbers = sorted(sections)
     if numbers != list(range(1, len(numbers) + 1)):
         missing = min(set(range(1, max(numbers) + 1)) - set(numbers))
         raise EdfError(source, None, f"stage {missing} is missing; stages must run 1, 2, ...")
     stages = [_stage(number, sections[number], n or 0, source) for number in numbers]
-    return Experiment(name or Path(source).stem, stages, source)
+    return Experiment(name or Path(source).stem, stages, source, sim or SimSettings())
 
 
 def _stage(number: int, found: dict, n: int, src: str) -> Stage:
@@ -207,6 +251,10 @@ def _stage(number: int, found: dict, n: int, src: str) -> Stage:
     poe = _whole(df_line.tokens[2], src, df_line.number, "poe", 0, None)
     if a < 0 or b < 0:
         raise EdfError(src, df_line.number, "expected a >= 0 and b >= 0 (tenths of a metre)")
+    if max(a, b, abs(shift)) > MAX_LENGTH:
+        raise EdfError(
+            src, df_line.number, f"expected a, b and |shift| <= {MAX_LENGTH:g} tenths of a metre"
+        )
     if poe == 0 and DF_CODES & set(leaders.tolist()):
         raise EdfError(
             src,
@@ -227,16 +275,39 @@ def _stage(number: int, found: dict, n: int, src: str) -> Stage:
             co_line.tokens, ("xinit", "yinit", "vxinit", "vyinit", "alphax", "alphay"), strict=True
         )
     )
+    if max(abs(v) for v in co[:4]) > MAX_LENGTH:
+        raise EdfError(
+            src, co_line.number, f"expected |xinit|, |yinit|, |vxinit|, |vyinit| <= {MAX_LENGTH:g}"
+        )
+    if max(abs(v) for v in co[4:]) > MAX_ALPHA:
+        raise EdfError(
+            src,
+            co_line.number,
+            f"expected |alphax|, |alphay| <= {MAX_ALPHA:g} 1/s^2 (an oscillation period of at "
+            f"least 0.63 s), found {max(co[4:], key=abs):g}",
+        )
     return Stage(matrix, leaders, (a, b, poe, shift), co)  # type: ignore[arg-type]
 
 
 def read_edf(path: str | Path) -> Experiment:
-    """Read and validate an .edf file."""
+    """Read and validate an .edf file: a regular file of at most MAX_BYTES (a FIFO or a
+    device is refused before it is opened); a UTF-8 byte-order mark is skipped."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="latin-1")
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise EdfError(str(path), None, "not a regular file (a folder, FIFO or device)")
+        if info.st_size > MAX_BYTES:
+            raise EdfError(
+                str(path), None, f"the file has {info.st_size} bytes; at most {MAX_BYTES} are read"
+            )
+        with open(path, "rb") as f:
+            data = f.read(MAX_BYTES + 1)
     except OSError as exc:
         raise EdfError(str(path), None, f"cannot read the file ({exc.strerror})") from None
+    if len(data) > MAX_BYTES:  # grew since stat
+        raise EdfError(str(path), None, f"the file has more than {MAX_BYTES} bytes")
+    text = data.removeprefix(b"\xef\xbb\xbf").decode("latin-1")
     return parse_edf(text, str(path), path.stem)
 
 
@@ -260,6 +331,7 @@ def format_edf(experiment: Experiment, pad: bool = False) -> str:
         out.append(" ".join(_fmt(v) for v in stage.df))
         out.append(f"CO{number}")
         out.append(" ".join(_fmt(v) for v in stage.co))
+    out.extend(format_lines(experiment.sim))
     return "\n".join(out) + "\n"
 
 
