@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import signal
 import sys
 from collections.abc import Iterator, Sequence
@@ -91,6 +92,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             status = 2
         except KeyboardInterrupt as exc:
             signals.received = signals.received or getattr(exc, "signum", signal.SIGINT)
+        except BrokenPipeError:  # the reader of our output went away (`gcs ... | head`)
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 128 + signal.SIGPIPE
         if signals.received is not None:  # the command stopped on a signal and cleaned up
             return 128 + int(signals.received)
         return status

@@ -209,9 +209,7 @@ def robot_links(items: list[tuple[int, str]] | None, experiment: Experiment) -> 
     links: dict[int, str] = {}
     for number, url in items or []:
         if number > experiment.n:
-            raise UsageError(
-                f"--robot {number}: {experiment.source} has robots 1-{experiment.n}"
-            )
+            raise UsageError(f"--robot {number}: {experiment.source} has robots 1-{experiment.n}")
         if number in links:
             raise UsageError(f"--robot {number}: given twice")
         links[number] = url

@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 from controllers.ellipse import ellipse_slots, perimeter
-from gcs.cli import UsageError
+from gcs.commands.common import LENGTH, Real, Whole
+
+MAX_TEAM = 10_000
 
 
 def register(subparsers) -> None:
@@ -20,13 +22,37 @@ def register(subparsers) -> None:
         "METRES here (experiment files hold a, b and shift in tenths of a metre).",
     )
     p.add_argument(
-        "--a", type=float, required=True, metavar="M", help="semi-axis along the heading (m)"
+        "--a", type=LENGTH, required=True, metavar="M", help="semi-axis along the heading (m)"
     )
-    p.add_argument("--b", type=float, required=True, metavar="M", help="other semi-axis (m)")
-    p.add_argument("--poe", type=int, required=True, metavar="K", help="positions on the ellipse")
-    p.add_argument("--shift", type=float, default=0.0, metavar="M", help="arc shift (m, default 0)")
-    p.add_argument("--robots", type=int, required=True, metavar="N", help="team size")
-    p.add_argument("--width", type=int, default=60, metavar="COLS", help="plot width (default 60)")
+    p.add_argument("--b", type=LENGTH, required=True, metavar="M", help="other semi-axis (m)")
+    p.add_argument(
+        "--poe",
+        type=Whole(1, MAX_TEAM, "a number of positions"),
+        required=True,
+        metavar="K",
+        help=f"positions on the ellipse, 1 to {MAX_TEAM}",
+    )
+    p.add_argument(
+        "--shift",
+        type=Real(-LENGTH.hi, LENGTH.hi, "m"),
+        default=0.0,
+        metavar="M",
+        help="arc shift (m, default 0)",
+    )
+    p.add_argument(
+        "--robots",
+        type=Whole(1, MAX_TEAM, "a team size"),
+        required=True,
+        metavar="N",
+        help=f"team size, 1 to {MAX_TEAM}",
+    )
+    p.add_argument(
+        "--width",
+        type=Whole(20, 400, "a width in columns"),
+        default=60,
+        metavar="COLS",
+        help="plot width, 20 to 400 (default 60)",
+    )
     p.add_argument("--no-plot", action="store_true", help="print the table only")
     p.set_defaults(func=run)
 
@@ -61,16 +87,6 @@ def plot(slots: np.ndarray, a: float, b: float, width: int = 60, height: int | N
 
 
 def run(args) -> int:
-    values = {"--a": args.a, "--b": args.b, "--shift": args.shift}
-    for name, value in values.items():
-        if not math.isfinite(value):
-            raise UsageError(f"{name} must be a finite number of metres, not {value}")
-    if args.a < 0 or args.b < 0:
-        raise UsageError("--a and --b are semi-axes in metres and must not be negative")
-    if args.poe < 1:
-        raise UsageError("--poe must be at least 1 (positions on the ellipse)")
-    if args.robots < 1:
-        raise UsageError("--robots must be at least 1")
     slots = ellipse_slots(args.a, args.b, args.poe, args.robots, args.shift)
     on = min(args.poe, args.robots)
     print(

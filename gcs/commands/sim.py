@@ -11,7 +11,13 @@ import signal
 import sys
 import threading
 
-from gcs.cli import UsageError
+from gcs.commands import common
+from gcs.commands.common import UsageError, Whole
+
+MAX_ROBOTS = 256
+"""AmigoBots one `gcs sim` serves, each on its own port or pty."""
+MAX_AIRCRAFT = 16
+"""Aircraft behind one simulated CommBox (addresses 1..N)."""
 
 
 def register(subparsers) -> None:
@@ -21,13 +27,19 @@ def register(subparsers) -> None:
         description="Run the simulator alone until Ctrl-C: AmigoBots on ARCOS TCP ports "
         "(first 8101, like MobileSim) or ptys, aircraft behind a CommBox on a TCP port or pty.",
     )
-    p.add_argument("--robots", type=int, default=0, metavar="N", help="number of AmigoBots")
+    p.add_argument(
+        "--robots",
+        type=Whole(0, MAX_ROBOTS, "a number of robots"),
+        default=0,
+        metavar="N",
+        help=f"number of AmigoBots, 0 to {MAX_ROBOTS} (default 0)",
+    )
     p.add_argument(
         "--port",
-        type=int,
+        type=Whole(0, 65535, "a TCP port"),
         default=8101,
         metavar="P",
-        help="TCP port of robot 1; robot k gets P+k-1 (default 8101)",
+        help="TCP port of robot 1; robot k gets P+k-1 (default 8101; 0: any free ports)",
     )
     p.add_argument(
         "--host",
@@ -47,9 +59,18 @@ def register(subparsers) -> None:
         help="serve each robot on a pty instead of TCP (prints the device paths)",
     )
     p.add_argument(
-        "--aircraft", type=int, default=0, metavar="N", help="number of aircraft (addresses 1..N)"
+        "--aircraft",
+        type=Whole(0, MAX_AIRCRAFT, "a number of aircraft"),
+        default=0,
+        metavar="N",
+        help=f"number of aircraft (addresses 1..N), 0 to {MAX_AIRCRAFT} (default 0)",
     )
-    p.add_argument("--commbox-port", type=int, metavar="P", help="CommBox TCP port")
+    p.add_argument(
+        "--commbox-port",
+        type=Whole(0, 65535, "a TCP port"),
+        metavar="P",
+        help="CommBox TCP port (0: any free port; default: none)",
+    )
     p.add_argument(
         "--commbox-pty",
         action="store_true",
@@ -58,19 +79,22 @@ def register(subparsers) -> None:
     for name, what in (("loss", "drop"), ("duplicate", "duplicate"), ("corrupt", "corrupt")):
         p.add_argument(
             f"--{name}",
-            type=float,
+            type=common.PROBABILITY,
             default=0.0,
             metavar="P",
-            help=f"probability that the CommBox link {what}s a packet, both directions",
+            help=f"probability in [0, 1] that the CommBox link {what}s a packet, both "
+            "directions (default 0)",
         )
     p.add_argument(
         "--delay",
-        type=float,
+        type=common.Real(0.0, 10_000.0, "ms"),
         default=0.0,
         metavar="MS",
-        help="extra CommBox link delay in milliseconds, both directions",
+        help="extra CommBox link delay in milliseconds, 0 to 10000, both directions (default 0)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the fault injector")
+    p.add_argument(
+        "--seed", type=common.SEED, default=0, help="seed of the fault injector (default 0)"
+    )
     p.set_defaults(func=serve)
 
 
@@ -79,6 +103,8 @@ def serve(args: argparse.Namespace) -> int:
         raise UsageError("nothing to serve: give --robots N and/or --aircraft N")
     if args.aircraft > 0 and args.commbox_port is None and not args.commbox_pty:
         raise UsageError("--aircraft needs --commbox-port P and/or --commbox-pty")
+    if args.robots and not args.pty and args.port and args.port + args.robots - 1 > 65535:
+        raise UsageError(f"--port {args.port}: robots 1-{args.robots} need ports up to 65535")
     stop = threading.Event()
     threads: list[threading.Thread] = []
     errors: list[str] = []
@@ -129,8 +155,7 @@ def serve(args: argparse.Namespace) -> int:
         )
     for thread in threads:
         thread.start()
-    signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops the servers as Ctrl-C does
-    try:
+    try:  # Ctrl-C, SIGTERM and SIGHUP all arrive as KeyboardInterrupt (gcs.cli)
         while any(t.is_alive() for t in threads) and not errors:
             for thread in threads:
                 thread.join(timeout=0.5)
@@ -140,10 +165,9 @@ def serve(args: argparse.Namespace) -> int:
         stop.set()
         for thread in threads:
             thread.join(timeout=3)
+    signum = common.received_signal()
+    if signum is not None:
+        print(f"gcs sim: stopped by {signal.Signals(signum).name}", file=sys.stderr)
     for error in errors:
         print(f"gcs: error: {error}", file=sys.stderr)
     return 1 if errors else 0
-
-
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from gcs.commands.common import logs_dir_text, robot_link_text
+from gcs.experiment.paths import PATH_NAMES
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -18,10 +21,13 @@ def register(subparsers) -> None:
         metavar="EXPERIMENT.edf",
         help="experiment to load (file or example name; default chapter2)",
     )
-    p.add_argument("--path", default="circle", help="virtual-centre path (default circle)")
+    p.add_argument(
+        "--path", choices=PATH_NAMES, default="circle", help="virtual-centre path (default circle)"
+    )
     p.add_argument(
         "--robot",
         action="append",
+        type=robot_link_text,
         metavar="N=URL",
         help="drive robot N over a link (tcp://, serial://); repeatable",
     )
@@ -31,7 +37,13 @@ def register(subparsers) -> None:
         metavar="URL",
         help="CommBox link: sim:// (default), tcp://HOST:PORT, serial:///dev/ttyX",
     )
-    p.add_argument("--logs", default="logs", metavar="DIR", help="logs folder (default ./logs)")
+    p.add_argument(
+        "--logs",
+        type=logs_dir_text,
+        default="logs",
+        metavar="DIR",
+        help="logs folder (default ./logs)",
+    )
     p.set_defaults(func=run)
 
 

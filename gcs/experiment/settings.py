@@ -81,7 +81,9 @@ def apply_line(settings: SimSettings, tokens: list[str]) -> SimSettings:
         return replace(settings, ghost=values == ["1"])
     if key == "path":
         if len(values) != 1 or values[0].lower() not in PATH_NAMES:
-            raise SettingError(f"expected 'path' and one of {', '.join(PATH_NAMES)}, found {values}")
+            raise SettingError(
+                f"expected 'path' and one of {', '.join(PATH_NAMES)}, found {values}"
+            )
         return replace(settings, path=values[0].lower())
     raise SettingError(
         f"expected a SIM setting (arena, obstacle, ghost, path), found {tokens[0]!r}"
@@ -98,8 +100,11 @@ def format_lines(settings: SimSettings) -> list[str]:
         return []
     out = ["SIM"]
     if settings.arena != DEFAULT_ARENA:
-        out.append("arena none" if settings.arena is None else f"arena {_fmt(settings.arena[0])} "
-                   f"{_fmt(settings.arena[1])}")
+        out.append(
+            "arena none"
+            if settings.arena is None
+            else f"arena {_fmt(settings.arena[0])} {_fmt(settings.arena[1])}"
+        )
     out += ["obstacle " + " ".join(_fmt(v) for v in box) for box in settings.obstacles]
     if settings.ghost:
         out.append("ghost 1")

@@ -33,9 +33,22 @@ def write_metadata(folder: Path, metadata: dict[str, Any]) -> None:
     (folder / METADATA).write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
 
 
-def read_metadata(folder: Path) -> dict[str, Any]:
+def read_metadata(folder: Path, notes: list[str] | None = None) -> dict[str, Any]:
+    """The run's metadata; {} when it has none. A damaged file (cut short by a full disk,
+    not JSON) raises ValueError, or with `notes` is described there and gives {}."""
     path = Path(folder) / METADATA
-    return json.loads(path.read_text()) if path.exists() else {}
+    if not path.is_file() or path.is_symlink():
+        return {}
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8", errors="replace"))
+        if not isinstance(meta, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as exc:
+        if notes is None:
+            raise ValueError(f"{path}: {exc}") from None
+        notes.append(f"{path}: damaged, shown without it ({exc})")
+        return {}
+    return meta
 
 
 def list_runs(logs_dir: str | Path) -> list[Path]:
@@ -47,4 +60,5 @@ def list_runs(logs_dir: str | Path) -> list[Path]:
 
 
 def log_files(folder: Path) -> list[Path]:
-    return sorted(p for p in Path(folder).glob("*.txt"))
+    """The `.txt` files of a run folder: regular files, never a symlink planted there."""
+    return sorted(p for p in Path(folder).glob("*.txt") if p.is_file() and not p.is_symlink())
