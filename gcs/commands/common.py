@@ -138,7 +138,7 @@ MAX_NAME = 100
 def load_experiment(name: str) -> Experiment:
     """An experiment from a file path, or a shipped example by name (e.g. 'chapter2')."""
     path = Path(name)
-    if not path.exists() and name in example_names():
+    if name in example_names() and not os.path.lexists(name):
         path = example_path(name)
     try:
         return read_edf(path)

@@ -49,9 +49,12 @@ def register(subparsers) -> None:
 
 def resolve_run(run: str, logs_dir: Path) -> Path:
     for candidate in (Path(run), logs_dir / run):
-        if candidate.is_dir() and log_files(candidate):
-            return candidate
-    raise UsageError(f"{run}: not a run folder with log files")
+        try:
+            if candidate.is_dir() and log_files(candidate):
+                return candidate
+        except OSError as exc:  # a name too long, a folder we may not read
+            raise UsageError(f"{run[:80]}: {exc.strerror}") from None
+    raise UsageError(f"{run[:80]}: not a run folder with log files")
 
 
 def _print_notes(notes: list[str]) -> None:
