@@ -75,9 +75,10 @@ class Real:
         return "number"
 
     def describe(self) -> str:
-        left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+        low = f"{'>' if self.lo_open else '>='} {self.lo:g}"
+        high = f"{'<' if self.hi_open else '<='} {self.hi:g}"
         unit = f" {self.unit}" if self.unit else ""
-        return f"a number in {left}{self.lo:g}, {self.hi:g}{right}{unit}"
+        return f"a finite number {low} and {high}{unit}"
 
     def __call__(self, text: str) -> float:
         try:

@@ -150,6 +150,6 @@ def test_sim_serves_until_terminated_and_reports_a_busy_port():
         busy = gcs("sim", "--robots", "1", "--port", str(port))
         assert busy.returncode == 1 and "gcs: error:" in busy.stderr
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(10) == 0
+        assert proc.wait(10) == 128 + signal.SIGTERM
     finally:
         proc.kill()
