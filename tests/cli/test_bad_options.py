@@ -51,10 +51,14 @@ RUN_CASES = [
 ]
 
 
-@pytest.mark.parametrize(("extra", "words"), RUN_CASES, ids=lambda v: " ".join(v) if isinstance(v, list) else None)
+@pytest.mark.parametrize(
+    ("extra", "words"), RUN_CASES, ids=lambda v: " ".join(v) if isinstance(v, list) else None
+)
 def test_run_refuses_bad_values_with_one_message(capsys, tmp_path, extra, words):
     logs = tmp_path / "logs"
-    message = one_message(call(capsys, "run", "chapter2", "--duration", "1", "--logs", str(logs), *extra))
+    message = one_message(
+        call(capsys, "run", "chapter2", "--duration", "1", "--logs", str(logs), *extra)
+    )
     assert words in message
     assert not logs.exists()
 
@@ -94,7 +98,12 @@ def test_other_commands_refuse_bad_values_with_one_message(capsys, args, words):
 
 @pytest.mark.parametrize(
     "extra",
-    [["--robots", "9"], ["--robots", "1-100000000"], ["--duration", "nan"], ["--obstacle", "nan,0,1,1"]],
+    [
+        ["--robots", "9"],
+        ["--robots", "1-100000000"],
+        ["--duration", "nan"],
+        ["--obstacle", "nan,0,1,1"],
+    ],
 )
 def test_the_installed_command_refuses_at_once(tmp_path, extra):
     """The reported cases as a user types them: a traceback (exit 1), or no answer for 90 s."""

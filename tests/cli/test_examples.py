@@ -55,8 +55,17 @@ def test_example_ends_within_5_cm_with_no_flags(capsys, tmp_path, name):
 
 def test_a_formation_too_large_for_the_walls_is_warned(capsys, tmp_path):
     code, _, err = run(
-        capsys, "run", "dynamic_formation", "--arena", "5x5", "--path", "circle",
-        "--duration", "0.1", "--logs", str(tmp_path),
+        capsys,
+        "run",
+        "dynamic_formation",
+        "--arena",
+        "5x5",
+        "--path",
+        "circle",
+        "--duration",
+        "0.1",
+        "--logs",
+        str(tmp_path),
     )
     assert code == 0
     assert "warning: stages 3, 4, 5, 6, 7, 8, 9: the formation" in err and "5 m x 5 m" in err

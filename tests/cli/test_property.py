@@ -16,15 +16,29 @@ NUMBERS = st.one_of(
     st.integers(-(10**12), 10**12).map(str),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
 )
-SHORT = st.one_of(st.sampled_from(["nan", "inf", "-1", "0", "1e308", "x"]), st.floats(0.1, 2.0).map(str))
+SHORT = st.one_of(
+    st.sampled_from(["nan", "inf", "-1", "0", "1e308", "x"]), st.floats(0.1, 2.0).map(str)
+)
 """Durations: bad ones, or a valid one short enough for a test."""
 ROBOTS = st.one_of(
-    st.sampled_from(["0", "6", "9", "0-2", "1-1000", "1-100000000", "1,,2", "3-1", "1-3", "2,4", ","]),
+    st.sampled_from(
+        ["0", "6", "9", "0-2", "1-1000", "1-100000000", "1,,2", "3-1", "1-3", "2,4", ","]
+    ),
     st.lists(st.integers(-2, 8), min_size=1, max_size=3).map(lambda v: ",".join(map(str, v))),
 )
 LINKS = st.sampled_from(
-    ["1=foo://x", "1=/dev/ttyS99", "0=tcp://127.0.0.1:24002", "1=tcp://127.0.0.1:99999", "=", "1=",
-     "1=tcp://", "1=serial://", "9=loop://", "x=tcp://127.0.0.1:1"]
+    [
+        "1=foo://x",
+        "1=/dev/ttyS99",
+        "0=tcp://127.0.0.1:24002",
+        "1=tcp://127.0.0.1:99999",
+        "=",
+        "1=",
+        "1=tcp://",
+        "1=serial://",
+        "9=loop://",
+        "x=tcp://127.0.0.1:1",
+    ]
 )
 ARENAS = st.one_of(
     st.sampled_from(["none", "nanxnan", "infxinf", "0.01x0.01", "5x5", "x", "1x", "-5x5", "5x5x5"]),
@@ -151,9 +165,37 @@ def test_tui(capsys, console_returns_at_once, extra):
 
 
 TOKENS = st.sampled_from(
-    ["CM1", "LA1", "DF1", "CO1", "CM2", "SIM", "arena", "ghost", "obstacle", "path", "0", "1",
-     "16", "17", "nan", "1e400", "1e100", "-3", "0.5", "\n", "\n", "\n", "\f", "\v", "\r\n",
-     " ", "\ufeff", "\x00", "é"]
+    [
+        "CM1",
+        "LA1",
+        "DF1",
+        "CO1",
+        "CM2",
+        "SIM",
+        "arena",
+        "ghost",
+        "obstacle",
+        "path",
+        "0",
+        "1",
+        "16",
+        "17",
+        "nan",
+        "1e400",
+        "1e100",
+        "-3",
+        "0.5",
+        "\n",
+        "\n",
+        "\n",
+        "\f",
+        "\v",
+        "\r\n",
+        " ",
+        "\ufeff",
+        "\x00",
+        "é",
+    ]
 )
 CLASSIC = "CM1\n0 1\n1 0\nLA1\n3 1\nDF1\n0 0 0 0\nCO1\n0 0 0 0 0 0\n"
 
@@ -167,7 +209,10 @@ def test_edf_check(capsys, tmp_path_factory, noise, at):
 
 
 @PROPERTY
-@given(run=st.sampled_from(["", ".", "..", "/", "/etc", "x" * 300, "nothing"]), fmt=st.sampled_from(["--mat", "--csv"]))
+@given(
+    run=st.sampled_from(["", ".", "..", "/", "/etc", "x" * 300, "nothing"]),
+    fmt=st.sampled_from(["--mat", "--csv"]),
+)
 def test_logs(capsys, tmp_path_factory, run, fmt):
     logs = tmp_path_factory.mktemp("logs")
     status(capsys, ["logs", "list", "--logs", str(logs)])

@@ -26,9 +26,19 @@ def test_piped_progress_is_plain_lines(tmp_path):
 def test_progress_on_a_terminal_is_one_line_rewritten(tmp_path):
     main_fd, term_fd = pty.openpty()
     proc = subprocess.Popen(
-        [*gcs_command(), "run", "chapter2", "--realtime", "--duration", "0.6",
-         "--logs", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=term_fd, text=True,
+        [
+            *gcs_command(),
+            "run",
+            "chapter2",
+            "--realtime",
+            "--duration",
+            "0.6",
+            "--logs",
+            str(tmp_path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=term_fd,
+        text=True,
     )
     os.close(term_fd)
     seen = b""
@@ -61,8 +71,9 @@ def test_summary_says_n_a_and_why_never_nan(tmp_path):
 def test_a_lost_link_is_reported_and_exits_3(tmp_path):
     sim = start("sim", "--robots", "1", "--port", "0")
     url = wait_for_line(sim.stdout, "robot 1:").split(": ", 1)[1].strip()
-    run = start("run", "chapter2", "--robot", f"1={url}", "--duration", "4", "--logs",
-                str(tmp_path))
+    run = start(
+        "run", "chapter2", "--robot", f"1={url}", "--duration", "4", "--logs", str(tmp_path)
+    )
     wait_for_line(run.stderr, "stage 1")
     sim.send_signal(signal.SIGKILL)
     sim.communicate(timeout=10)

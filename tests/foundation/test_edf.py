@@ -111,3 +111,115 @@ def test_format_pads_to_nine_stages_like_the_2008_gui():
     exp = Experiment("one", [read_edf(CH2).stage(1)])
     assert format_edf(exp, pad=True).count("CM") == 9
     assert np.array_equal(parse_edf(format_edf(exp, pad=True)).stage(9).matrix, exp.stage(1).matrix)
+
+
+# --- simulator settings (issue 12 item 7) -------------------------------------------------
+
+SMALL = "CM1\n0 1\n1 0\nLA1\n3 1\nDF1\n0 0 0 0\nCO1\n0 0 0 0 0 0\n"
+
+
+def test_a_classic_file_gets_the_default_simulator_settings():
+    from gcs.experiment.settings import SimSettings
+
+    exp = read_edf(CH2)
+    assert exp.sim == SimSettings() and exp.sim.arena == (5.0, 5.0)
+    assert exp.sim.obstacles == [] and not exp.sim.ghost and exp.sim.path is None
+    assert "SIM" not in format_edf(exp)  # a classic file stays classic when written back
+
+
+def test_the_sim_section_is_read_written_and_read_back(tmp_path):
+    text = (
+        SMALL + "SIM\narena 14 12.5\nobstacle 1 1 0 0\nobstacle -2 -2 -1 -1\nghost 1\npath line\n"
+    )
+    exp = parse_edf(text, "x.edf")
+    assert exp.sim.arena == (14.0, 12.5) and exp.sim.ghost and exp.sim.path == "line"
+    assert exp.sim.obstacles == [(0.0, 0.0, 1.0, 1.0), (-2.0, -2.0, -1.0, -1.0)]
+    write_edf(exp, tmp_path / "x.edf")
+    assert read_edf(tmp_path / "x.edf") == exp
+    first = parse_edf("SIM\narena none\n" + SMALL, "y.edf")  # anywhere in the file
+    assert first.sim.arena is None and first.stages == exp.stages
+
+
+@pytest.mark.parametrize(
+    ("sim", "line", "words"),
+    [
+        ("arena nan 5", 11, "an arena side"),
+        ("arena 0.01 0.01", 11, "an arena side"),
+        ("arena 5", 11, "arena W H"),
+        ("obstacle 0 0 inf 1", 11, "corner"),
+        ("obstacle 0 0 0 1", 11, "area"),
+        ("ghost yes", 11, "ghost 0"),
+        ("path spiral", 11, "path"),
+        ("walls 5", 11, "SIM setting"),
+    ],
+)
+def test_a_bad_sim_line_is_named(sim, line, words):
+    with pytest.raises(EdfError) as err:
+        parse_edf(SMALL + "SIM\n" + sim + "\n", "x.edf")
+    assert err.value.line == line and words in err.value.message
+
+
+def test_sim_appears_once():
+    with pytest.raises(EdfError, match="SIM appears twice"):
+        parse_edf(SMALL + "SIM\nghost 1\nSIM\nghost 0\n", "x.edf")
+
+
+# --- files that are not experiment files (issue 16 item 12) --------------------------------
+
+
+def _check(path):
+    from tests.cli.conftest import gcs
+
+    return gcs("edf", "check", str(path), timeout=20)
+
+
+def test_a_fifo_is_refused_at_once(tmp_path):
+    import os
+
+    fifo = tmp_path / "pipe.edf"
+    os.mkfifo(fifo)
+    out = _check(fifo)  # today: waits for a writer for ever
+    assert out.returncode == 2 and f"{fifo}: not a regular file" in out.stderr
+
+
+def test_a_device_is_refused_at_once():
+    out = _check("/dev/zero")  # today: reads until MemoryError
+    assert out.returncode == 2 and "/dev/zero: not a regular file" in out.stderr
+
+
+def test_a_file_over_the_size_limit_is_refused(tmp_path):
+    from gcs.experiment.edf import MAX_BYTES
+
+    big = tmp_path / "big.edf"
+    with open(big, "wb") as f:
+        f.truncate(MAX_BYTES + 1)
+    out = _check(big)
+    assert out.returncode == 2 and f"{big}: the file has {MAX_BYTES + 1} bytes" in out.stderr
+
+
+def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
+    marked = tmp_path / "bom.edf"
+    marked.write_bytes(b"\xef\xbb\xbf" + CH2.read_bytes())
+    assert read_edf(marked).stages == read_edf(CH2).stages
+    assert parse_edf("\ufeff" + SMALL).n == 2
+
+
+@pytest.mark.parametrize("odd", ["\f", "\v", "\x1c", "\x85", "\u2028"])
+def test_line_numbers_count_only_newlines(odd):
+    text = SMALL.replace("0 1\n", f"0{odd}1\n").replace("3 1\n", "3 x\n")
+    with pytest.raises(EdfError) as err:
+        parse_edf(text, "x.edf")
+    assert err.value.line == 5  # LA1's codes are on line 5 whatever else the file holds
+
+
+def test_an_oscillator_gain_of_1e100_is_refused_before_a_run(tmp_path):
+    from tests.cli.conftest import gcs
+
+    bad = tmp_path / "fast.edf"
+    bad.write_text(
+        example_path("oscillator").read_text().replace("0.0044 0.0044", "1e100 1e100", 1)
+    )
+    out = _check(bad)
+    assert out.returncode == 2 and "alphax" in out.stderr and f"{bad}:" in out.stderr
+    out = gcs("run", str(bad), "--logs", str(tmp_path / "logs"))
+    assert out.returncode == 2 and not (tmp_path / "logs").exists()
