@@ -12,7 +12,6 @@ import argparse
 import math
 import os
 import signal
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,7 +47,8 @@ class StopSignals:
         if self.received is None:
             self.received = signum
             raise Interrupted(signum)
-        print(f"gcs: {signal.Signals(signum).name}: still stopping cleanly", file=sys.stderr)
+        # os.write: a print here could re-enter a print the main thread is in the middle of
+        os.write(2, f"gcs: {signal.Signals(signum).name}: still stopping cleanly\n".encode())
 
 
 stop_signals = StopSignals()

@@ -42,6 +42,7 @@ def check_file(args: argparse.Namespace) -> int:
             else ""
         )
     )
+    print(f"simulator: {describe_sim(exp.sim)}")
     for number, stage in enumerate(exp.stages, start=1):
         a, b, poe, shift = stage.df
         print(f"stage {number}:")
@@ -59,6 +60,15 @@ def check_file(args: argparse.Namespace) -> int:
             )
         )
     return 0
+
+
+def describe_sim(sim) -> str:
+    """The SIM settings in words, defaults included."""
+    arena = "no walls" if sim.arena is None else f"arena {sim.arena[0]:g} x {sim.arena[1]:g} m"
+    boxes = f"{len(sim.obstacles)} obstacle(s)" if sim.obstacles else "no obstacles"
+    ghost = "ghost mode (robots pass through each other)" if sim.ghost else "robots collide"
+    path = f"path {sim.path}" if sim.path else "the default path"
+    return f"{arena}, {boxes}, {ghost}, {path}"
 
 
 def list_examples(args: argparse.Namespace) -> int:
