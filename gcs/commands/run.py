@@ -186,12 +186,15 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if progress is not None:
             progress.close()
-    for line in summary(result, runner.duration, bool(links)):
+    events = getattr(result, "link_events", None)
+    if events is None:  # a runner that does not record them: what the ticks showed
+        events = progress.events if progress is not None else []
+    for line in summary(result, runner.duration, events, bool(links)):
         print(line)
     print(result.run_dir, flush=True)
     if getattr(result, "stopped_early", False) and common.received_signal() is None:
         return EXIT_FAILED
-    if any(kind == "lost" for _, _, kind in getattr(result, "link_events", [])):
+    if any(kind == "lost" for _, _, kind in events):
         return EXIT_DEGRADED
     return EXIT_OK
 
@@ -200,7 +203,9 @@ def _metres(value: float, why: str) -> str:
     return f"{value:.3f} m" if math.isfinite(value) else f"n/a ({why})"
 
 
-def summary(result, duration: float, with_links: bool) -> list[str]:
+def summary(
+    result, duration: float, events: list[tuple[float, int, str]], with_links: bool
+) -> list[str]:
     """The one-screen summary of a run: no 'nan' anywhere, 'n/a' and why instead."""
     speed = (
         f"{result.sim_time / result.wall_time:.0f}x real time"
@@ -215,7 +220,6 @@ def summary(result, duration: float, with_links: bool) -> list[str]:
         + "   worst virtual-centre estimate error: "
         + _metres(result.vc_error, "no robot estimated the virtual centre"),
     ]
-    events = list(getattr(result, "link_events", []) or [])
     if events or with_links:
         lines.append("links: " + link_story(events))
     if getattr(result, "stopped_early", False):
@@ -262,12 +266,16 @@ class Progress:
         self.lost: set[int] = set()
         self.last = -math.inf
         self.drawn = False
+        self.events: list[tuple[float, int, str]] = []
+        """(t, robot number, "lost" | "regained") as the ticks showed them."""
 
     def __call__(self, snap) -> None:
         now = time.monotonic()
         lost = set(snap.lost_links)
-        notes = [f"robot {r} link lost" for r in sorted(lost - self.lost)]
-        notes += [f"robot {r} link regained" for r in sorted(self.lost - lost)]
+        changes = [(r, "lost") for r in sorted(lost - self.lost)]
+        changes += [(r, "regained") for r in sorted(self.lost - lost)]
+        self.events += [(snap.t, r, kind) for r, kind in changes]
+        notes = [f"robot {r} link {kind}" for r, kind in changes]
         self.lost = lost
         changed = snap.stage != self.stage or bool(notes)
         self.stage = snap.stage

@@ -8,9 +8,6 @@ import pty
 import signal
 import subprocess
 
-import pytest
-
-from gcs.runner import RunResult
 from tests.cli.conftest import gcs, gcs_command
 from tests.cli.test_signals import start, wait_for_line
 
@@ -64,10 +61,6 @@ def test_summary_says_n_a_and_why_never_nan(tmp_path):
     assert "worst virtual-centre estimate error: n/a (no robot estimated" in out.stdout
 
 
-@pytest.mark.skipif(
-    "link_events" not in RunResult.__dataclass_fields__,
-    reason="needs the runner's link events (RunResult.link_events, helper scale)",
-)
 def test_a_lost_link_is_reported_and_exits_3(tmp_path):
     sim = start("sim", "--robots", "1", "--port", "0")
     url = wait_for_line(sim.stdout, "robot 1:").split(": ", 1)[1].strip()
