@@ -91,6 +91,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--arena",
         type=common.arena,
+        default=argparse.SUPPRESS,  # absent unless given: 'none' (no walls) parses to None
         metavar="WxH",
         help="walled arena of the simulator in metres (each side 1 to 10000), centred on the "
         "origin, or 'none' (default: the experiment's SIM arena, else 5x5)",
@@ -133,8 +134,11 @@ def run(args: argparse.Namespace) -> int:
     experiment = load_experiment(args.experiment)
     robots = common.select_robots(args.robots, experiment) if args.robots else None
     links = common.robot_links(args.robot, experiment)
+    idle = sorted(set(links) - set(robots)) if robots is not None else []
+    if idle:
+        raise UsageError(f"--robot {idle[0]}: robot {idle[0]} does not run (see --robots)")
     sim = experiment.sim
-    arena = sim.arena if args.arena is None else args.arena
+    arena = args.arena if "arena" in vars(args) else sim.arena
     obstacles = sim.obstacles if args.obstacle is None else args.obstacle
     ghost = sim.ghost if args.ghost is None else args.ghost
     path = args.path or sim.path or "circle"

@@ -28,6 +28,7 @@ RUN_CASES = [
     (["--robots", "3-1"], "backwards"),
     (["--robot", "1=foo://x"], "foo://x"),
     (["--robot", "9=tcp://127.0.0.1:24001"], "--robot 9"),
+    (["--robots", "1-2", "--robot", "3=tcp://127.0.0.1:24001"], "does not run"),
     (["--robot", "1=tcp://127.0.0.1:99999"], "--robot"),
     (["--robot", "x=tcp://127.0.0.1:24001"], "--robot"),
     (["--duration", "nan"], "--duration"),
