@@ -26,6 +26,18 @@ def gcs(*args: str, cwd=None, timeout: float = 120) -> subprocess.CompletedProce
     )
 
 
+def call(capsys, *args: str) -> tuple[int, str, str]:
+    """`gcs ARGS` through its entry point in this process: (exit status, stdout, stderr)."""
+    from gcs.cli import main
+
+    try:
+        code = main(list(args))
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return int(code or 0), out.out, out.err
+
+
 def one_message(out: subprocess.CompletedProcess | tuple[int, str]) -> str:
     """The single stderr line of a refused command (exit status 2), asserting there is one."""
     code, err = (out.returncode, out.stderr) if hasattr(out, "returncode") else out

@@ -78,17 +78,13 @@ def test_oscillators_that_collide_on_one_point_are_warned(capsys, tmp_path):
     assert code == 0 and "coupled oscillators (codes 15-16) all track one reference" in err
 
 
-def test_flags_override_the_files_settings(tmp_path):
+def test_flags_override_the_files_settings(capsys, tmp_path):
     """`--arena none` takes the walls away from an example that has them, and the warning of
     a formation too large for the walls goes with them."""
-    from tests.cli.conftest import gcs
-
-    out = gcs("run", "dynamic_formation", "--path", "circle", "--arena", "none",
-              "--duration", "0.1", "--logs", str(tmp_path))  # fmt: skip
-    assert out.returncode == 0 and "path circle" in out.stdout and "warning" not in out.stderr
-    out = gcs("run", "dynamic_formation", "--path", "circle", "--duration", "0.1",
-              "--logs", str(tmp_path))  # fmt: skip
-    assert "warning" not in out.stderr  # the file's 14 m x 14 m arena holds it on the circle
-    out = gcs("run", "dynamic_formation", "--path", "circle", "--arena", "5x5",
-              "--duration", "0.1", "--logs", str(tmp_path))  # fmt: skip
-    assert "past its 5 m x 5 m walls" in out.stderr
+    common = ("dynamic_formation", "--path", "circle", "--duration", "0.1", "--logs", str(tmp_path))
+    code, out, err = run(capsys, "run", *common, "--arena", "none")
+    assert code == 0 and "path circle" in out and "warning" not in err
+    _, _, err = run(capsys, "run", *common)
+    assert "warning" not in err  # the file's 14 m x 14 m arena holds it on the circle
+    _, _, err = run(capsys, "run", *common, "--arena", "5x5")
+    assert "past its 5 m x 5 m walls" in err

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from tests.cli.conftest import gcs
+from tests.cli.conftest import call, gcs
 
 
 @pytest.fixture(scope="module")
@@ -46,11 +46,11 @@ def uav_run(logs):
     return run
 
 
-def test_a_uav_run_lists_and_exports(tmp_path):
+def test_a_uav_run_lists_and_exports(capsys, tmp_path):
     logs = tmp_path / "logs"
     run = uav_run(logs)
-    listed = gcs("logs", "list", "--logs", str(logs))
-    assert listed.returncode == 0 and f"{run}  uav  " in listed.stdout
+    code, listed, _ = call(capsys, "logs", "list", "--logs", str(logs))
+    assert code == 0 and f"{run}  uav  " in listed  # today: '?'
     out = gcs("logs", "export", run.name, "--mat", "--logs", str(logs))
     assert out.returncode == 0, out.stderr  # today: could not convert string 'polling'
     mat = scipy.io.loadmat(out.stdout.strip())
@@ -100,13 +100,13 @@ def test_export_never_follows_a_planted_symlink(robot_run, tmp_path):
 
 
 @pytest.mark.parametrize("command", [["list"], ["export", "x", "--csv"]])
-def test_logs_pointing_at_a_file_or_a_long_name(tmp_path, command):
+def test_logs_pointing_at_a_file_or_a_long_name(capsys, tmp_path, command):
     afile = tmp_path / "file"
     afile.write_text("x")
     for where, words in ((afile, "not a folder"), (tmp_path / ("n" * 300), "longer than 255")):
-        out = gcs("logs", *command, "--logs", str(where))
-        assert out.returncode == 2 and words in out.stderr
-        assert len(out.stderr.strip().splitlines()) == 1
+        code, _, err = call(capsys, "logs", *command, "--logs", str(where))
+        assert code == 2 and words in err
+        assert len(err.strip().splitlines()) == 1
 
 
 def test_export_to_a_folder_that_cannot_be_written_says_so(robot_run, tmp_path):

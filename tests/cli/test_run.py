@@ -65,7 +65,7 @@ def test_a_lost_link_is_reported_and_exits_3(tmp_path):
     sim = start("sim", "--robots", "1", "--port", "0")
     url = wait_for_line(sim.stdout, "robot 1:").split(": ", 1)[1].strip()
     run = start(
-        "run", "chapter2", "--robot", f"1={url}", "--duration", "4", "--logs", str(tmp_path)
+        "run", "chapter2", "--robot", f"1={url}", "--duration", "3", "--logs", str(tmp_path)
     )
     wait_for_line(run.stderr, "stage 1")
     sim.send_signal(signal.SIGKILL)
