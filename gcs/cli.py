@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
 @contextmanager
 def _stop_signals(install: bool) -> Iterator[StopSignals]:
     handler = stop_signals
-    handler.received = None
+    handler.received, handler.count = None, 0
     if not install:
         yield handler
         return

@@ -37,18 +37,24 @@ class Interrupted(KeyboardInterrupt):
 
 class StopSignals:
     """The handler `gcs.cli` installs for SIGINT, SIGTERM and SIGHUP: it raises Interrupted
-    once; a later signal during the cleanup is only noted (a second Ctrl-C must not cut a
-    log in half), and the first one decides the exit status."""
+    once; a second signal during the cleanup is only noted (a second Ctrl-C must not cut a
+    log in half); a third ends the process at once. The first decides the exit status."""
 
     def __init__(self) -> None:
         self.received: int | None = None
+        self.count = 0
 
     def __call__(self, signum: int, frame) -> None:
+        self.count += 1
         if self.received is None:
             self.received = signum
             raise Interrupted(signum)
         # os.write: a print here could re-enter a print the main thread is in the middle of
-        os.write(2, f"gcs: {signal.Signals(signum).name}: still stopping cleanly\n".encode())
+        name = signal.Signals(signum).name
+        if self.count >= 3:
+            os.write(2, f"gcs: {name} again: stopping now, without cleaning up\n".encode())
+            os._exit(128 + self.received)
+        os.write(2, f"gcs: {name}: still stopping cleanly (a third one stops at once)\n".encode())
 
 
 stop_signals = StopSignals()
@@ -105,10 +111,9 @@ class Whole:
         return "whole number"
 
     def __call__(self, text: str) -> int:
-        try:
-            value = int(text.strip(), 10)
-        except ValueError:
-            value = None
+        digits = text.strip().removeprefix("-").removeprefix("+")
+        # ASCII digits only: int() would also take '1_000' and other scripts' digits
+        value = int(text.strip()) if digits.isascii() and digits.isdigit() else None
         if value is None or not self.lo <= value <= self.hi:
             raise argparse.ArgumentTypeError(
                 f"expected {self.what} from {self.lo} to {self.hi}, found {text!r}"
