@@ -15,6 +15,7 @@ import signal
 from dataclasses import dataclass
 from pathlib import Path
 
+from drivers.urls import parse_robot_link_url
 from gcs.experiment.edf import EdfError, Experiment, example_names, example_path, read_edf
 from gcs.experiment.settings import MAX_COORDINATE, MAX_SIDE, MIN_SIDE
 
@@ -183,15 +184,6 @@ def select_robots(ranges: list[tuple[int, int]], experiment: Experiment) -> list
     return sorted({r for first, last in ranges for r in range(first, last + 1)})
 
 
-def _parse_link_url(url: str) -> None:
-    """Raise ValueError with one line when `url` is not a robot-link URL."""
-    try:
-        from drivers.urls import parse_link_url  # the one URL parser, where it exists
-    except ImportError:
-        from drivers.arcos.transport import parse_url as parse_link_url
-    parse_link_url(url)
-
-
 def robot_link(text: str) -> tuple[int, str]:
     """argparse type of --robot: '2=tcp://127.0.0.1:8102' → (2, 'tcp://127.0.0.1:8102').
     A bare /dev/ path is a serial port, as in `gcs uav`."""
@@ -204,7 +196,7 @@ def robot_link(text: str) -> tuple[int, str]:
             f"found {text!r}"
         )
     try:
-        _parse_link_url(url)
+        parse_robot_link_url(url)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return robot(number), url
