@@ -55,6 +55,13 @@ def register(subparsers) -> None:
         action="store_true",
         help="serve the CommBox on a pty (prints the device path)",
     )
+    p.add_argument(
+        "--mavlink-port",
+        type=int,
+        metavar="P",
+        help="serve the aircraft as ArduPlane-like MAVLink 2 vehicles on TCP port P "
+        "(system id = address; same faults as the CommBox)",
+    )
     for name, what in (("loss", "drop"), ("duplicate", "duplicate"), ("corrupt", "corrupt")):
         p.add_argument(
             f"--{name}",
@@ -77,8 +84,13 @@ def register(subparsers) -> None:
 def serve(args: argparse.Namespace) -> int:
     if args.robots <= 0 and args.aircraft <= 0:
         raise UsageError("nothing to serve: give --robots N and/or --aircraft N")
-    if args.aircraft > 0 and args.commbox_port is None and not args.commbox_pty:
-        raise UsageError("--aircraft needs --commbox-port P and/or --commbox-pty")
+    if (
+        args.aircraft > 0
+        and args.commbox_port is None
+        and not args.commbox_pty
+        and args.mavlink_port is None
+    ):
+        raise UsageError("--aircraft needs --commbox-port P, --commbox-pty or --mavlink-port P")
     stop = threading.Event()
     threads: list[threading.Thread] = []
     errors: list[str] = []
@@ -111,7 +123,21 @@ def serve(args: argparse.Namespace) -> int:
             subclass=args.subclass,
             pty=args.pty,
         )
-    if args.aircraft > 0:
+    faults = dict(
+        loss=args.loss,
+        duplicate=args.duplicate,
+        corrupt=args.corrupt,
+        delay_ms=args.delay,
+        seed=args.seed,
+    )
+    if args.aircraft > 0 and args.mavlink_port is not None:
+        from sim.mavlink.serve import serve_mavlink
+
+        server(
+            serve_mavlink, "mavlink", n=args.aircraft, mavlink_port=args.mavlink_port,
+            host=args.host, **faults,
+        )  # fmt: skip
+    if args.aircraft > 0 and (args.commbox_port is not None or args.commbox_pty):
         from sim.uav.serve import serve_aircraft
 
         server(
