@@ -21,6 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from drivers.commbox import packets as P
 from drivers.commbox.packets import Mode
+from drivers.mavlink.mission import MissionItem as Item
 from sim.uav.aircraft import latlon_to_ne, ne_to_latlon, wrap
 from sim.uav.autopilot import Autopilot
 
@@ -90,33 +91,6 @@ NAV_COMMANDS = {
 }
 
 
-@dataclass(frozen=True)
-class Item:
-    """One mission item as MISSION_ITEM_INT carries it (x, y: degrees x 1e7)."""
-
-    seq: int
-    frame: int
-    command: int
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    autocontinue: int = 1
-
-    @classmethod
-    def from_msg(cls, m) -> Item:
-        x, y = m.x, m.y
-        if m.get_type() == "MISSION_ITEM":  # legacy float form
-            x, y = round(m.x * 1e7), round(m.y * 1e7)
-        return cls(
-            m.seq, m.frame, m.command, m.param1, m.param2, m.param3, m.param4, int(x), int(y),
-            float(m.z), m.autocontinue,
-        )  # fmt: skip
-
-
 @dataclass
 class Executed:
     """A command the vehicle carried out (what tests count)."""
@@ -160,7 +134,9 @@ class MavVehicle:
         self.streams: dict[int, list[float]] = {mav.MAVLINK_MSG_ID_HEARTBEAT: [1.0, 0.0]}
         self._seen: OrderedDict = OrderedDict()
         self._last_cmd: tuple | None = None
+        self._last_t = -math.inf
         self._last_ack: mav.MAVLink_message | None = None
+        self._last_after = None
         self._rx: dict | None = None
         self._done_upload: tuple | None = None
         self._rc_time = -1.0
@@ -252,15 +228,19 @@ class MavVehicle:
         else:
             params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
             frame, confirmation = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.confirmation
-        key = (src, m.command, params)
-        if confirmation > 0 and key == self._last_cmd and self._last_ack is not None:
+        key = (src, m.command, params, frame)
+        again = confirmation > 0 or (m.get_type() == "COMMAND_INT" and now - self._last_t < 10.0)
+        if again and key == self._last_cmd and self._last_ack is not None:
             self.retransmissions += 1
             self._send(self._last_ack)
+            if self._last_after is not None:
+                self._last_after()  # a requested message: sending it again is a read
             return
         result, after = self._command(m.command, params, frame, now)
         self.executed.append(Executed(now, m.command, params, src[0], confirmation, result))
-        self._last_cmd = key
+        self._last_cmd, self._last_t = key, now
         self._last_ack = self._ack(m.command, result, src)
+        self._last_after = after
         if after is not None:
             after()
 

@@ -1,0 +1,1 @@
+"""MAVLink 2 (ardupilotmega dialect) ground-station driver on pymavlink."""
