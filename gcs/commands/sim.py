@@ -62,6 +62,13 @@ def register(subparsers) -> None:
         help="serve the aircraft as ArduPlane-like MAVLink 2 vehicles on TCP port P "
         "(system id = address; same faults as the CommBox)",
     )
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="simulated seconds per wall-clock second of the MAVLink aircraft (default 1)",
+    )
     for name, what in (("loss", "drop"), ("duplicate", "duplicate"), ("corrupt", "corrupt")):
         p.add_argument(
             f"--{name}",
@@ -135,7 +142,7 @@ def serve(args: argparse.Namespace) -> int:
 
         server(
             serve_mavlink, "mavlink", n=args.aircraft, mavlink_port=args.mavlink_port,
-            host=args.host, **faults,
+            host=args.host, time_scale=args.time_scale, **faults,
         )  # fmt: skip
     if args.aircraft > 0 and (args.commbox_port is not None or args.commbox_pty):
         from sim.uav.serve import serve_aircraft

@@ -19,6 +19,7 @@ def serve_mavlink(
     corrupt: float = 0.0,
     delay_ms: float = 0.0,
     seed: int = 0,
+    time_scale: float = 1.0,
     ready: Callable[[list[str]], None] | None = None,
     stop: threading.Event | None = None,
 ) -> None:
@@ -29,7 +30,7 @@ def serve_mavlink(
     """
     faults = FaultConfig(loss=loss, duplicate=duplicate, corrupt=corrupt, delay_ms=delay_ms)
     world = MavWorld(n, faults=faults, seed=seed)
-    server = CommBoxServer(world, commbox_port=mavlink_port, host=host)  # type: ignore[arg-type]
+    server = CommBoxServer(world, commbox_port=mavlink_port, host=host, time_scale=time_scale)  # type: ignore[arg-type]
     if ready is not None:
         ready([f"mavlink+tcp://{host}:{server.port}"])
     server.serve(stop)
