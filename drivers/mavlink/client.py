@@ -9,8 +9,9 @@
   (timeouts 1.5 s, items 0.25 s, 5 retries, as the MAVLink specification gives them).
 - A command is resent on timeout (with `confirmation` incremented) only when repeating it
   cannot change the outcome (`IDEMPOTENT`); any other is sent once and fails "not resent".
-  After a command fails by timeout, the next of the same id waits one timeout, so that a late
-  ACK of the old one is not credited to it (ACKs name only the command id).
+  After a command was resent or failed, the next of the same id waits one timeout, so that a
+  late ACK of the old one is not credited to it (ACKs name only the command id); a frame
+  repeated byte for byte (a radio's duplicate) is dropped.
 - Polled telemetry: MAV_CMD_REQUEST_MESSAGE for each of `POLLED` per aircraft per period
   (2 Hz by default), not retried (the next period asks again).
 - Every message received is counted and, with `tlog=`, written to a `.tlog`.
@@ -44,6 +45,8 @@ HEARTBEAT_PERIOD = 1.0
 MISSION_TIMEOUT = 1.5
 ITEM_TIMEOUT = 0.25
 MISSION_RETRIES = 5
+DEDUP_WINDOW = 64
+"""Frames remembered to drop a radio's repeats (a sender's sequence number wraps at 256)."""
 POLLED = (
     mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
     mav.MAVLINK_MSG_ID_ATTITUDE,
@@ -175,6 +178,8 @@ class CommandOp(Op):
             self.deadline = now + client.long_timeout
         elif msg.result == mav.MAV_RESULT_ACCEPTED:
             self.finish(now, True, result=msg)
+            if self.sends > 1:  # the ACK of another send may still be on its way
+                client.quiet[(self.sysid, self.command)] = now + self.timeout
         else:
             texts = [t for _, _, t in client.texts[self.sysid][self.text_from :]]
             why = _enum_name("MAV_RESULT", msg.result)
@@ -418,7 +423,7 @@ class MavlinkClient:
         tlog: str | Path | None = None,
         wall: Callable[[], float] = time.time,
         command_timeout: float = 0.5,
-        command_retries: int = 10,
+        command_retries: int = 15,
         long_timeout: float = 30.0,
         mission_timeout: float = MISSION_TIMEOUT,
         item_timeout: float = ITEM_TIMEOUT,
@@ -446,6 +451,8 @@ class MavlinkClient:
         self.listeners: list[Listener] = []
         self.received = 0
         self.bad_frames = 0
+        self.duplicates = 0
+        self._recent: collections.OrderedDict[bytes, None] = collections.OrderedDict()
         self.sent = 0
         self.tlog = TlogWriter(tlog, wall) if tlog is not None else None
         self._next_heartbeat = -math.inf
@@ -483,6 +490,13 @@ class MavlinkClient:
         if self.tlog is not None:
             self.tlog.write(msg)
         sysid = msg.get_srcSystem()
+        raw = bytes(msg.get_msgbuf())
+        if raw in self._recent:  # a radio repeated the frame: same sequence number and bytes
+            self.duplicates += 1
+            return
+        self._recent[raw] = None
+        if len(self._recent) > DEDUP_WINDOW:
+            self._recent.popitem(last=False)
         if sysid == GCS_SYSTEM:
             return
         target = getattr(msg, "target_system", 0)

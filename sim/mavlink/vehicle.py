@@ -5,9 +5,10 @@ simulator's): this module only translates MAVLink (pymavlink, ardupilotmega dial
 state. ArduPlane's mode numbers, mission item 0 = home, COMMAND_ACK for every command,
 PARAM_VALUE echoing every PARAM_SET, the mission protocol driven by the vehicle on upload.
 
-One thing a real ArduPilot does not do: a COMMAND_LONG/INT resent with `confirmation` > 0 and
-the same command and parameters as the last one executed is answered from the cached ACK and
-not executed again (the vehicle-side half of "no duplicated commands").
+One thing a real ArduPilot does not do: a COMMAND_LONG resent with `confirmation` > 0 (or a
+COMMAND_INT repeated within 10 s) with the same parameters as the last of that command from
+that source is answered from the cached ACK and not executed again (the vehicle-side half of
+"no duplicated commands").
 """
 
 from __future__ import annotations
@@ -133,10 +134,8 @@ class MavVehicle:
         self.statustexts: list[tuple[float, str]] = []
         self.streams: dict[int, list[float]] = {mav.MAVLINK_MSG_ID_HEARTBEAT: [1.0, 0.0]}
         self._seen: OrderedDict = OrderedDict()
-        self._last_cmd: tuple | None = None
-        self._last_t = -math.inf
-        self._last_ack: mav.MAVLink_message | None = None
-        self._last_after = None
+        self._last: dict[tuple, tuple] = {}
+        """(source, command) -> ((params, frame), time, ACK, reply) of the last executed."""
         self._rx: dict | None = None
         self._done_upload: tuple | None = None
         self._rc_time = -1.0
@@ -228,19 +227,18 @@ class MavVehicle:
         else:
             params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
             frame, confirmation = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.confirmation
-        key = (src, m.command, params, frame)
-        again = confirmation > 0 or (m.get_type() == "COMMAND_INT" and now - self._last_t < 10.0)
-        if again and key == self._last_cmd and self._last_ack is not None:
+        key = (src, m.command)
+        last = self._last.get(key)
+        again = confirmation > 0 or (m.get_type() == "COMMAND_INT" and last and now - last[1] < 10)
+        if again and last is not None and last[0] == (params, frame):
             self.retransmissions += 1
-            self._send(self._last_ack)
-            if self._last_after is not None:
-                self._last_after()  # a requested message: sending it again is a read
+            self._send(last[2])
+            if last[3] is not None:
+                last[3]()  # a requested message: sending it again is a read
             return
         result, after = self._command(m.command, params, frame, now)
         self.executed.append(Executed(now, m.command, params, src[0], confirmation, result))
-        self._last_cmd, self._last_t = key, now
-        self._last_ack = self._ack(m.command, result, src)
-        self._last_after = after
+        self._last[key] = ((params, frame), now, self._ack(m.command, result, src), after)
         if after is not None:
             after()
 

@@ -1,0 +1,126 @@
+"""Acknowledged commands over a lossy MAVLink radio (lock-step `mavlink+sim://`)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from tests.mavlink.conftest import LockStep
+
+FAULTS = "loss=0.3&duplicate=0.05&corrupt=0.01"
+
+
+def script(lock: LockStep, sysid: int) -> list:
+    """Operations a station sends one aircraft in flight: (op, command id, params)."""
+    c = lock.client
+    lat, lon, _ = lock.world.position(sysid)
+    north = lat + 0.002 * sysid
+    ops = [
+        (c.set_mode(sysid, "GUIDED"), mav.MAV_CMD_DO_SET_MODE, (1.0, 15.0)),
+        (
+            c.command(sysid, mav.MAV_CMD_DO_REPOSITION, -1, 0, 80, 0, north, lon, 70,
+                      frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),
+            mav.MAV_CMD_DO_REPOSITION, None,
+        ),  # fmt: skip
+        (c.command(sysid, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 15), mav.MAV_CMD_DO_CHANGE_SPEED,
+         (0.0, 15.0)),  # fmt: skip
+        (c.set_param(sysid, "FS_LONG_TIMEOUT", 7 + sysid), None, None),
+        (c.command(sysid, mav.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 1400),
+         mav.MAV_CMD_DO_SET_HOME, None),  # fmt: skip
+        (c.set_mode(sysid, "LOITER"), mav.MAV_CMD_DO_SET_MODE, (1.0, 12.0)),
+        (c.set_mode(sysid, "RTL"), mav.MAV_CMD_DO_SET_MODE, (1.0, 11.0)),
+    ]
+    return ops
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_no_command_lost_duplicated_or_misaddressed(seed):
+    lock = LockStep(f"mavlink+sim://?aircraft=2&state=airborne&{FAULTS}&seed={seed}")
+    lock.client.start_polling([1, 2])  # telemetry polls share the radio with the commands
+    lock.step(1.0)
+    sent = {1: script(lock, 1), 2: script(lock, 2)}  # both queues run at once, interleaved
+    for ops in sent.values():
+        for op, _, _ in ops:
+            lock.run(op, limit=60)
+    for sysid, ops in sent.items():
+        vehicle = lock.world.vehicles[sysid]
+        assert [op.reason for op, _, _ in ops if not op.ok] == []  # 0 lost: all acknowledged
+        commands = [e for e in vehicle.executed if e.command != mav.MAV_CMD_REQUEST_MESSAGE]
+        executed = [(e.command, e.src) for e in commands]
+        expected = [(cmd, 255) for _, cmd, _ in ops if cmd is not None]
+        assert executed == expected  # each exactly once, in order, and only its own
+        for (_, cmd, params), e in zip([o for o in ops if o[1] is not None], commands, strict=True):
+            if params is not None:
+                assert e.params[: len(params)] == params
+        assert vehicle.params["FS_LONG_TIMEOUT"] == 7 + sysid
+        assert vehicle.custom_mode == 11
+    target = lock.world.vehicles[1].ap.goto_wp
+    assert math.isclose(target.alt, 70.0)  # the reposition target reached aircraft 1 only
+    faults = [lock.world.up_faults.counts, lock.world.down_faults.counts]
+    for kind in ("lost", "duplicated", "corrupted"):
+        assert sum(c[kind] for c in faults) > 0, kind
+
+
+def test_a_command_that_is_not_idempotent_is_sent_once():
+    lock = LockStep("mavlink+sim://?aircraft=1&state=ready")
+    lock.step(1.0)
+    lock.run(lock.client.arm(1))
+    lock.world.down_faults.cut = True  # the aircraft hears the station, its replies are lost
+    takeoff = lock.run(lock.client.command(1, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 40))
+    mode = lock.run(lock.client.set_mode(1, "LOITER"))
+    assert not takeoff.ok and takeoff.sends == 1
+    assert "not resent (not idempotent)" in takeoff.reason
+    assert not mode.ok and mode.sends == lock.client.command_retries + 1
+    assert mode.t_done - mode.t_start <= mode.sends * (lock.client.command_timeout + 0.02)
+    executed = [e.command for e in lock.world.vehicles[1].executed]
+    assert executed.count(mav.MAV_CMD_NAV_TAKEOFF) == 1
+    assert executed.count(mav.MAV_CMD_DO_SET_MODE) == 1  # resends answered, not executed again
+    assert lock.world.vehicles[1].retransmissions == lock.client.command_retries
+
+
+def test_refusals_carry_the_autopilots_reason():
+    lock = LockStep("mavlink+sim://?aircraft=2")
+    lock.step(1.0)
+    assert lock.run(lock.client.arm(2)).ok
+    takeoff = lock.run(lock.client.set_mode(2, "TAKEOFF"))
+    assert not takeoff.ok
+    assert takeoff.reason == "MAV_RESULT_DENIED: refused: take-off without GPS home"
+    auto = lock.run(lock.client.set_mode(2, "AUTO"))
+    assert auto.reason == "MAV_RESULT_DENIED: refused: navigation without waypoints"
+    unknown = lock.run(lock.client.set_param(2, "NO_SUCH_PARAM", 1))
+    assert unknown.reason.startswith("no PARAM_VALUE for NO_SUCH_PARAM from aircraft 2")
+    home = lock.run(lock.client.request_message(2, mav.MAVLINK_MSG_ID_HOME_POSITION))
+    assert home.reason == "HOME_POSITION: MAV_RESULT_FAILED"
+    assert lock.world.vehicles[1].executed == []  # nothing reached the other aircraft
+
+
+def test_link_state_follows_the_heartbeat():
+    lock = LockStep("mavlink+sim://?aircraft=2")
+    assert lock.client.link_state(1) == "unknown"
+    lock.step(1.5)
+    assert lock.client.systems() == [1, 2]
+    assert lock.client.link_state(1) == "ok"
+    lock.world.down_faults.cut = True
+    lock.step(4.0)
+    assert lock.client.link_state(1) == "ok"  # four missed heartbeats: not yet
+    lock.step(1.5)
+    assert lock.client.link_state(1) == "lost"
+    lock.world.down_faults.cut = False
+    lock.step(1.1)
+    assert lock.client.link_state(1) == "ok"
+
+
+def test_polling_asks_each_aircraft_at_two_hertz():
+    lock = LockStep("mavlink+sim://?aircraft=2&state=airborne")
+    lock.client.start_polling([1, 2])
+    lock.step(10.0)
+    for sysid in (1, 2):
+        v = lock.client.vehicles[sysid]
+        assert v.polls_sent == 20 * len(lock.client.poll_messages)
+        pos = lock.client.latest(sysid, "GLOBAL_POSITION_INT")
+        lat, lon, h = lock.world.position(sysid)
+        assert abs(pos.relative_alt / 1000 - h) < 3.0  # fresh: within 0.5 s of flight
+    requests = [e for e in lock.world.vehicles[1].executed if e.command == 512]
+    assert len(requests) == 20 * len(lock.client.poll_messages)
