@@ -23,6 +23,7 @@ runs it in a thread on the wall clock.
 from __future__ import annotations
 
 import collections
+import enum
 import math
 import threading
 import time
@@ -90,6 +91,14 @@ def idempotent(command: int, params: Sequence[float]) -> bool:
     return command in IDEMPOTENT
 
 
+class OpState(enum.Enum):
+    QUEUED = "queued"
+    PENDING = "pending"
+    ACKED = "acked"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
 class Op:
     """One acknowledged operation for one aircraft; subclasses speak its protocol."""
 
@@ -98,7 +107,7 @@ class Op:
         self.desc = desc
         self.timeout = timeout
         self.retries = retries
-        self.state = "queued"
+        self.state = OpState.QUEUED
         self.reason = ""
         self.result: Any = None
         self.sends = 0
@@ -106,31 +115,40 @@ class Op:
         self.t_start = math.nan
         self.t_done = math.nan
         self.deadline = math.inf
+        self.callbacks: list[Callable[[Op], None]] = []
+        """Called with the op once done (inside the client's lock)."""
         self._event = threading.Event()
 
     @property
     def done(self) -> bool:
-        return self.state in ("ok", "failed")
+        return self.state in (OpState.ACKED, OpState.FAILED, OpState.CANCELLED)
 
     @property
     def ok(self) -> bool:
-        return self.state == "ok"
+        return self.state == OpState.ACKED
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Block until done (when the client runs in its thread); True when it succeeded."""
-        self._event.wait(timeout)
-        return self.ok
+        """Block until done (when the client runs in its thread); True when done."""
+        return self._event.wait(timeout)
 
     def finish(self, now: float, ok: bool, reason: str = "", result: Any = None) -> None:
-        self.state = "ok" if ok else "failed"
+        self.state = OpState.ACKED if ok else OpState.FAILED
         self.reason = reason
         if result is not None:
             self.result = result
         self.t_done = now
         self._event.set()
+        for callback in self.callbacks:
+            callback(self)
+
+    @property
+    def reply(self) -> Any:
+        return self.result
 
     def __repr__(self) -> str:
-        return f"<{type(self).__name__} {self.desc} to {self.sysid}: {self.state} {self.reason}>"
+        return (
+            f"<{type(self).__name__} {self.desc} to {self.sysid}: {self.state.value} {self.reason}>"
+        )
 
     # protocol hooks
     def start(self, client: MavlinkClient, now: float) -> None:
@@ -215,8 +233,9 @@ class ParamOp(Op):
         if self.value is None:
             msg = client.mav.param_request_read_encode(self.sysid, AUTOPILOT_COMPONENT, name, -1)
         else:
-            msg = client.mav.param_set_encode(self.sysid, AUTOPILOT_COMPONENT, name,
-                                              float(self.value), mav.MAV_PARAM_TYPE_REAL32)  # fmt: skip
+            msg = client.mav.param_set_encode(
+                self.sysid, AUTOPILOT_COMPONENT, name, float(self.value), mav.MAV_PARAM_TYPE_REAL32
+            )
         client.send(msg)
         self.sends += 1
         self.deadline = now + self.timeout
@@ -296,7 +315,9 @@ class UploadOp(Op):
     def _item(self, client, seq: int, legacy: bool, now: float) -> None:
         target = (self.sysid, AUTOPILOT_COMPONENT)
         it = self.items[seq]
-        client.send(it.encode_float(client.mav, target) if legacy else it.encode(client.mav, target))
+        client.send(
+            it.encode_float(client.mav, target) if legacy else it.encode(client.mav, target)
+        )
         self.sends += 1
         self.last_sent = (seq, legacy)
         self.deadline = now + self.timeout
@@ -449,6 +470,7 @@ class MavlinkClient:
         self.polled: dict[int, float] = {}
         self.poll_messages: tuple[int, ...] = POLLED
         self.listeners: list[Listener] = []
+        self.service_hooks: list[Callable[[float], None]] = []
         self.received = 0
         self.bad_frames = 0
         self.duplicates = 0
@@ -481,6 +503,8 @@ class MavlinkClient:
             for sysid in list(self.queues):
                 self._run_queue(sysid, now)
             self._poll(now)
+            for hook in self.service_hooks:
+                hook(now)
 
     def _receive(self, msg, now: float) -> None:
         if msg.get_type() == "BAD_DATA":
@@ -515,7 +539,7 @@ class MavlinkClient:
         if target not in (0, GCS_SYSTEM):
             return  # an answer to another ground station
         queue = self.queues.get(sysid)
-        if queue and queue[0].state == "pending":
+        if queue and queue[0].state == OpState.PENDING:
             op = queue[0]
             op.on_message(self, msg, now)
             if op.done:
@@ -526,10 +550,10 @@ class MavlinkClient:
         queue = self.queues[sysid]
         while queue:
             op = queue[0]
-            if op.state == "queued":
+            if op.state == OpState.QUEUED:
                 if isinstance(op, CommandOp) and self.quiet.get((sysid, op.command), 0) > now:
                     return
-                op.state, op.t_start = "pending", now
+                op.state, op.t_start = OpState.PENDING, now
                 op.start(self, now)
             elif now >= op.deadline:
                 op.on_timeout(self, now)
@@ -618,6 +642,17 @@ class MavlinkClient:
             now = self.clock()
             for sysid in sysids:
                 self.polled.setdefault(sysid, now)
+
+    def cancel(self, op: Op, reason: str = "cancelled") -> None:
+        """Give up on `op`: it ends cancelled (taken off its queue, nothing more is sent)."""
+        with self.lock:
+            if op.done:
+                return
+            queue = self.queues.get(op.sysid)
+            if queue and op in queue:
+                queue.remove(op)
+            op.finish(self.clock(), False, reason)
+            op.state = OpState.CANCELLED
 
     def stop_polling(self) -> None:
         with self.lock:

@@ -13,6 +13,7 @@ that source is answered from the cached ACK and not executed again (the vehicle-
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -415,10 +416,19 @@ class MavVehicle:
     def _start_item(self, seq: int, now: float) -> str | None:  # noqa: C901
         """Point the autopilot at mission item `seq` (skipping DO items)."""
         ap, ac = self.ap, self.ap.aircraft
+        jumps = 0
         while seq < len(self.mission) and self.mission[seq].command not in NAV_COMMANDS:
             item = self.mission[seq]
             if item.command == mav.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
                 self.cruise = item.param2
+            if item.command == mav.MAV_CMD_DO_LAND_START and ap.failsafe is not None:
+                # the altitude fence is off for the landing (ArduPlane's FENCE_AUTOENABLE)
+                off = ap.failsafe.enabled & ~(1 << P.Failsafe.ALTITUDE)
+                ap.failsafe = dataclasses.replace(ap.failsafe, enabled=off)
+            if item.command == mav.MAV_CMD_DO_JUMP and jumps < len(self.mission):
+                jumps += 1  # repeats forever (the repeat count is not simulated)
+                seq = int(item.param1)
+                continue
             seq += 1
         if seq >= len(self.mission):
             self.text(now, "Mission complete, changing mode to RTL")
@@ -654,18 +664,20 @@ class MavVehicle:
                 self.text(now, text, mav.MAV_SEVERITY_WARNING)
         self._ap_events = len(ap.events)
         own = {Mode.HOME: 11, Mode.LOITER: 12, Mode.MANUAL: 0}
-        if ap.mode in own and self.custom_mode not in (own[ap.mode], 1) and not (
-            ap.mode == Mode.MANUAL and self.custom_mode in RC_MODES
+        if (
+            ap.mode in own
+            and self.custom_mode not in (own[ap.mode], 1)
+            and not (ap.mode == Mode.MANUAL and self.custom_mode in RC_MODES)
         ):
             self.custom_mode = own[ap.mode]
         if ap.mode == Mode.LAND and self.custom_mode != 10:
             self.custom_mode = 10
-        if ap.mode == Mode.LAND and ap.phase == "landed" and self.armed:
+        if ap.mode == Mode.LAND and ap.aircraft.on_ground and self.armed:
             self.armed = False
             self.text(now, "Landed, throttle disarmed")
 
     def _auto_progress(self, now: float) -> None:
-        ap, ac = self.ap, self.ap.aircraft
+        ac = self.ap.aircraft
         if not 0 < self.mission_seq < len(self.mission):
             return
         item = self.mission[self.mission_seq]

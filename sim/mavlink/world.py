@@ -39,7 +39,9 @@ class MavWorld:
         self.lock = threading.RLock()
         self.vehicles: dict[int, MavVehicle] = {}
         for i in range(1, self.n + 1):
-            ac = Aircraft(home=self.home, wind=self.wind, seed=self.seed * 100 + i, n=20.0 * (i - 1))
+            ac = Aircraft(
+                home=self.home, wind=self.wind, seed=self.seed * 100 + i, n=20.0 * (i - 1)
+            )
             self.vehicles[i] = MavVehicle(Autopilot(i, ac))
         self.up_faults = FaultInjector(self.faults, self.seed, "up")
         self.down_faults = FaultInjector(self.faults, self.seed, "down")

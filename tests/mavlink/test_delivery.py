@@ -20,15 +20,32 @@ def script(lock: LockStep, sysid: int) -> list:
     ops = [
         (c.set_mode(sysid, "GUIDED"), mav.MAV_CMD_DO_SET_MODE, (1.0, 15.0)),
         (
-            c.command(sysid, mav.MAV_CMD_DO_REPOSITION, -1, 0, 80, 0, north, lon, 70,
-                      frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),
-            mav.MAV_CMD_DO_REPOSITION, None,
+            c.command(
+                sysid,
+                mav.MAV_CMD_DO_REPOSITION,
+                -1,
+                0,
+                80,
+                0,
+                north,
+                lon,
+                70,
+                frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            ),
+            mav.MAV_CMD_DO_REPOSITION,
+            None,
         ),  # fmt: skip
-        (c.command(sysid, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 15), mav.MAV_CMD_DO_CHANGE_SPEED,
-         (0.0, 15.0)),  # fmt: skip
+        (
+            c.command(sysid, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 15),
+            mav.MAV_CMD_DO_CHANGE_SPEED,
+            (0.0, 15.0),
+        ),  # fmt: skip
         (c.set_param(sysid, "FS_LONG_TIMEOUT", 7 + sysid), None, None),
-        (c.command(sysid, mav.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 1400),
-         mav.MAV_CMD_DO_SET_HOME, None),  # fmt: skip
+        (
+            c.command(sysid, mav.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 1400),
+            mav.MAV_CMD_DO_SET_HOME,
+            None,
+        ),  # fmt: skip
         (c.set_mode(sysid, "LOITER"), mav.MAV_CMD_DO_SET_MODE, (1.0, 12.0)),
         (c.set_mode(sysid, "RTL"), mav.MAV_CMD_DO_SET_MODE, (1.0, 11.0)),
     ]
@@ -51,7 +68,7 @@ def test_no_command_lost_duplicated_or_misaddressed(seed):
         executed = [(e.command, e.src) for e in commands]
         expected = [(cmd, 255) for _, cmd, _ in ops if cmd is not None]
         assert executed == expected  # each exactly once, in order, and only its own
-        for (_, cmd, params), e in zip([o for o in ops if o[1] is not None], commands, strict=True):
+        for (_, _, params), e in zip([o for o in ops if o[1] is not None], commands, strict=True):
             if params is not None:
                 assert e.params[: len(params)] == params
         assert vehicle.params["FS_LONG_TIMEOUT"] == 7 + sysid
@@ -124,3 +141,19 @@ def test_polling_asks_each_aircraft_at_two_hertz():
         assert abs(pos.relative_alt / 1000 - h) < 3.0  # fresh: within 0.5 s of flight
     requests = [e for e in lock.world.vehicles[1].executed if e.command == 512]
     assert len(requests) == 20 * len(lock.client.poll_messages)
+
+
+def test_a_cancelled_operation_sends_nothing_more():
+    lock = LockStep("mavlink+sim://?aircraft=1")
+    lock.step(1.0)
+    lock.world.down_faults.cut = True
+    first = lock.client.set_mode(1, "LOITER")
+    second = lock.client.set_param(1, "TKOFF_ALT", 70)
+    lock.step(1.2)  # the first has been sent three times
+    lock.client.cancel(first, "operator gave up")
+    lock.client.cancel(second, "operator gave up")
+    sent = lock.client.sent
+    lock.step(3.0)
+    assert (first.state.value, second.state.value) == ("cancelled", "cancelled")
+    assert first.reason == "operator gave up" and first.sends == 3 and second.sends == 0
+    assert lock.client.sent - sent == 3  # only the 1 Hz ground-station heartbeat

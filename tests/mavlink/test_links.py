@@ -57,7 +57,8 @@ def test_client_flies_over_a_serial_pty():
         deadline = time.monotonic() + 10
         while client.systems() != [1] and time.monotonic() < deadline:
             time.sleep(0.02)
-        assert client.set_param(1, "TKOFF_ALT", 42).wait(10)
+        op = client.set_param(1, "TKOFF_ALT", 42)
+        assert op.wait(10) and op.ok, op.reason
         assert server.world.vehicles[1].params["TKOFF_ALT"] == 42
     finally:
         client.close()

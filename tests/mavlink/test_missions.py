@@ -26,9 +26,9 @@ def round_trip(url: str, items) -> tuple[float, list]:
             time.sleep(0.02)
         t0 = time.monotonic()
         up = client.upload_mission(1, items)
-        assert up.wait(120), up.reason
+        assert up.wait(120) and up.ok, up.reason
         down = client.download_mission(1)
-        assert down.wait(120), down.reason
+        assert down.wait(120) and down.ok, down.reason
         return time.monotonic() - t0, down.result
     finally:
         client.close()

@@ -45,7 +45,8 @@ def test_mavproxy_lists_the_mission_our_client_uploaded(gcs_sim, tmp_path):
         lat, lon = 40.2338, -111.6585
         items = [home_item(lat, lon, 1400.0)]
         items += [waypoint(k, lat + 0.001 * k, lon - 0.0005 * k, 60.0 + k) for k in (1, 2, 3)]
-        assert client.upload_mission(2, items).wait(15), "upload failed"
+        upload = client.upload_mission(2, items)
+        assert upload.wait(15) and upload.ok, upload.reason
     finally:
         client.close()
     proc = subprocess.Popen(
