@@ -17,9 +17,10 @@ from gcs.cli import UsageError
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "sim",
-        help="serve simulated AmigoBots (ARCOS) and aircraft (CommBox)",
+        help="serve simulated AmigoBots (ARCOS) and aircraft (CommBox, MAVLink)",
         description="Run the simulator alone until Ctrl-C: AmigoBots on ARCOS TCP ports "
-        "(first 8101, like MobileSim) or ptys, aircraft behind a CommBox on a TCP port or pty.",
+        "(first 8101, like MobileSim) or ptys, aircraft behind a CommBox on a TCP port or pty, "
+        "or as ArduPlane-like MAVLink vehicles on a TCP port.",
     )
     p.add_argument("--robots", type=int, default=0, metavar="N", help="number of AmigoBots")
     p.add_argument(
@@ -98,6 +99,8 @@ def serve(args: argparse.Namespace) -> int:
         and args.mavlink_port is None
     ):
         raise UsageError("--aircraft needs --commbox-port P, --commbox-pty or --mavlink-port P")
+    if args.time_scale <= 0:
+        raise UsageError(f"--time-scale must be positive, not {args.time_scale:g}")
     stop = threading.Event()
     threads: list[threading.Thread] = []
     errors: list[str] = []

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
@@ -82,3 +85,19 @@ def test_udp_listens_where_local():
     finally:
         vehicle.close()
         client.close()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--aircraft", "1"],
+         "--aircraft needs --commbox-port P, --commbox-pty or --mavlink-port P"),
+        (["--aircraft", "1", "--mavlink-port", "0", "--time-scale", "0"],
+         "--time-scale must be positive, not 0"),
+    ],
+)  # fmt: skip
+def test_gcs_sim_refuses_bad_options(args, message):
+    gcs = Path(sys.executable).with_name("gcs")
+    proc = subprocess.run([str(gcs), "sim", *args], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"gcs: error: {message}"
