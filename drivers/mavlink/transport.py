@@ -70,7 +70,10 @@ class MavutilTransport:
     def __init__(self, url: str) -> None:
         device, baud = parse_mavlink_url(url)
         self.name = url
-        self.conn = mavutil.mavlink_connection(device, baud=baud, source_system=255)
+        try:
+            self.conn = mavutil.mavlink_connection(device, baud=baud, source_system=255)
+        except OSError as exc:  # refused, no such device, address in use
+            raise ConnectionError(f"{url}: {exc.strerror or exc}") from None
 
     def read(self, timeout: float = 0.0) -> bytes:
         fd = getattr(self.conn, "fd", None)

@@ -101,3 +101,10 @@ def test_gcs_sim_refuses_bad_options(args, message):
     proc = subprocess.run([str(gcs), "sim", *args], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"gcs: error: {message}"
+
+
+def test_a_link_that_cannot_open_says_why_in_one_line():
+    with pytest.raises(ConnectionError) as info:
+        open_client("mavlink+serial:///dev/no-such-radio?baud=57600")
+    assert str(info.value).startswith("mavlink+serial:///dev/no-such-radio?baud=57600: ")
+    assert "No such file or directory" in str(info.value) and "\n" not in str(info.value)
