@@ -13,7 +13,7 @@
   late ACK of the old one is not credited to it (ACKs name only the command id); a frame
   repeated byte for byte (a radio's duplicate) is dropped.
 - Polled telemetry: MAV_CMD_REQUEST_MESSAGE for each of `POLLED` per aircraft per period
-  (2 Hz by default), not retried (the next period asks again).
+  (2 Hz by default), asked once more half a period later for what has not arrived.
 - Every message received is counted and, with `tlog=`, written to a `.tlog`.
 
 `service(now)` does all the work, so tests can drive the client from simulated time; `start()`
@@ -429,7 +429,10 @@ class Vehicle:
     custom_mode: int = -1
     armed: bool = False
     latest: dict[str, Any] = field(default_factory=dict)
+    received_at: dict[str, float] = field(default_factory=dict)
     polls_sent: int = 0
+    polled_at: float = -math.inf
+    poll_retry_at: float = math.inf
 
 
 Listener = Callable[[int, Any, float], None]
@@ -526,6 +529,7 @@ class MavlinkClient:
         target = getattr(msg, "target_system", 0)
         v = self.vehicles.setdefault(sysid, Vehicle(sysid))
         v.latest[msg.get_type()] = msg
+        v.received_at[msg.get_type()] = now
         t = msg.get_type()
         if t == "HEARTBEAT" and msg.get_srcComponent() == AUTOPILOT_COMPONENT:
             if msg.type != mav.MAV_TYPE_GCS:
@@ -562,17 +566,30 @@ class MavlinkClient:
             queue.popleft()
 
     def _poll(self, now: float) -> None:
+        """Each period, one REQUEST_MESSAGE per polled message; half a period later, once more
+        for those that have not arrived (a lost request or reply costs half a period)."""
         for sysid, due in self.polled.items():
+            v = self.vehicles.setdefault(sysid, Vehicle(sysid))
+            if now >= v.poll_retry_at:
+                v.poll_retry_at = math.inf
+                missing = [
+                    i for i in self.poll_messages
+                    if v.received_at.get(mav.mavlink_map[i].msgname, -math.inf) < v.polled_at
+                ]  # fmt: skip
+                self._request(v, missing)
             if now < due:
                 continue
             self.polled[sysid] = max(due + self.poll_period, now)
-            v = self.vehicles.setdefault(sysid, Vehicle(sysid))
-            for msg_id in self.poll_messages:
-                self.send(self.mav.command_long_encode(
-                    sysid, AUTOPILOT_COMPONENT, mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id,
-                    0, 0, 0, 0, 0, 0,
-                ))  # fmt: skip
-                v.polls_sent += 1
+            v.polled_at, v.poll_retry_at = now, now + self.poll_period / 2
+            self._request(v, self.poll_messages)
+
+    def _request(self, v: Vehicle, msg_ids) -> None:
+        for msg_id in msg_ids:
+            self.send(self.mav.command_long_encode(
+                v.sysid, AUTOPILOT_COMPONENT, mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id,
+                0, 0, 0, 0, 0, 0,
+            ))  # fmt: skip
+            v.polls_sent += 1
 
     # --- operations ----------------------------------------------------------------------
     def submit(self, op: Op) -> Op:

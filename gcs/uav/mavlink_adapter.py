@@ -153,7 +153,6 @@ class MavlinkAdapter:
         self.rc_dest = 1
         self.rc_pwm: list[int] | None = None
         self._rc_sent = -math.inf
-        self._cycle: dict[int, set[str]] = {}
         self._answered: dict[int, int] = {}
         client.listeners.append(self._on_message)
         client.service_hooks.append(self._tick)
@@ -217,19 +216,14 @@ class MavlinkAdapter:
                 f"polls {h.polls_answered}/{h.polls_sent}")  # fmt: skip
 
     def _on_message(self, addr: int, msg, now: float) -> None:
-        kind = msg.get_type()
-        names = {mav.mavlink_map[i].msgname for i in POLLED}
-        if kind not in names:
+        """A position fix ends a telemetry cycle: std and nav from the latest of each message."""
+        if msg.get_type() != "GLOBAL_POSITION_INT":
             return
-        got = self._cycle.setdefault(addr, set())
-        got.add(kind)
-        if got >= names:
-            self._cycle[addr] = set()
-            self._answered[addr] = self._answered.get(addr, 0) + 1
-            std, nav = self.telemetry(addr)
-            self._emit("std", addr, std, now)
-            self._emit("nav", addr, nav, now)
-            self._emit("cycle", addr, ("std", "nav"), now)
+        self._answered[addr] = self._answered.get(addr, 0) + 1
+        std, nav = self.telemetry(addr)
+        self._emit("std", addr, std, now)
+        self._emit("nav", addr, nav, now)
+        self._emit("cycle", addr, ("std", "nav"), now)
 
     def telemetry(self, addr: int) -> tuple[dict, dict]:
         """The latest messages of `addr` as packet 249 / 248 fields (units of the CommBox)."""
@@ -277,6 +271,10 @@ class MavlinkAdapter:
             home_alt_msl=home.altitude / 1000 if home else nan,
             current_command=cur.seq if cur else nan,
         )
+        wps = self.waypoints.get(addr, [])
+        if cur is not None and 1 <= cur.seq <= len(wps) and v.custom_mode == PLANE[Mode.NAV]:
+            target = wps[cur.seq - 1]  # the list starts at mission item 1
+            nav.update(desired_lat=target.lat, desired_lon=target.lon)
         return std, nav
 
     def set_broadcast(self, addr: int, on: bool) -> Chain:
