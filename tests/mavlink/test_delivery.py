@@ -157,3 +157,19 @@ def test_a_cancelled_operation_sends_nothing_more():
     assert (first.state.value, second.state.value) == ("cancelled", "cancelled")
     assert first.reason == "operator gave up" and first.sends == 3 and second.sends == 0
     assert lock.client.sent - sent == 3  # only the 1 Hz ground-station heartbeat
+
+
+def test_a_poll_lost_is_asked_again_within_the_period():
+    lock = LockStep("mavlink+sim://?aircraft=1&state=airborne&loss=0.3&seed=3")
+    fixes: list[float] = []
+    lock.client.listeners.append(
+        lambda sysid, msg, t: fixes.append(t) if msg.get_type() == "GLOBAL_POSITION_INT" else None
+    )
+    lock.client.start_polling([1])
+    lock.step(20.0)
+    periods_with_a_fix = len({int(t / 0.5) for t in fixes})
+    # one request per period would bring a fix in 49 % of the 40 periods (0.7 x 0.7); asking
+    # again for what is missing after half a period brings it in 74 % (1 - 0.51^2)
+    assert periods_with_a_fix >= 26
+    v = lock.client.vehicles[1]
+    assert 40 * 5 < v.polls_sent <= 40 * 5 * 2
