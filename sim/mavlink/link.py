@@ -1,7 +1,8 @@
 """In-process `mavlink+sim://` link: a MavWorld behind a byte transport, lock-step or wall clock.
 
 URL: ``mavlink+sim://?aircraft=2&loss=0.1&duplicate=0.05&corrupt=0.01&delay=20&seed=1&wind=2,1
-&clock=sim|wall&state=fresh|ready|airborne``, the options of the CommBox `sim://` link.
+&clock=sim|wall&state=fresh|ready|airborne``, the options of the CommBox `sim://` link but
+``baud`` (the MAVLink radio has no air time).
 ``clock=sim`` (default): the owner advances simulated time (`world.advance(t)`).
 """
 
@@ -20,7 +21,10 @@ SCHEME = "mavlink+sim"
 def parse_mavlink_sim_url(url: str) -> SimSpec:
     if not url.startswith(SCHEME + ":"):
         raise ValueError(f"{url}: not a {SCHEME}:// URL")
-    return parse_sim_url("sim" + url[len(SCHEME) :])
+    spec = parse_sim_url("sim" + url[len(SCHEME) :])
+    if spec.baud is not None:
+        raise ValueError(f"{url}: the MAVLink simulator has no baud option (no air time)")
+    return spec
 
 
 def prepare(world: MavWorld, state: str) -> None:

@@ -14,6 +14,7 @@ from pymavlink import mavutil
 
 from drivers.mavlink.client import open_client
 from drivers.mavlink.transport import parse_mavlink_url
+from sim.mavlink.link import parse_mavlink_sim_url
 from sim.mavlink.world import MavWorld
 from sim.uav.serve import CommBoxServer
 
@@ -108,3 +109,15 @@ def test_a_link_that_cannot_open_says_why_in_one_line():
         open_client("mavlink+serial:///dev/no-such-radio?baud=57600")
     assert str(info.value).startswith("mavlink+serial:///dev/no-such-radio?baud=57600: ")
     assert "No such file or directory" in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("url", "message"),
+    [
+        ("mavlink+sim://?baud=57600", "the MAVLink simulator has no baud option"),
+        ("mavlink+sim://?speed=3", "unknown sim:// option(s) ['speed']"),
+    ],
+)
+def test_bad_mavlink_sim_urls(url, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        parse_mavlink_sim_url(url)
