@@ -23,9 +23,10 @@ MAX_AIRCRAFT = 16
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "sim",
-        help="serve simulated AmigoBots (ARCOS) and aircraft (CommBox)",
+        help="serve simulated AmigoBots (ARCOS) and aircraft (CommBox, MAVLink)",
         description="Run the simulator alone until Ctrl-C: AmigoBots on ARCOS TCP ports "
-        "(first 8101, like MobileSim) or ptys, aircraft behind a CommBox on a TCP port or pty.",
+        "(first 8101, like MobileSim) or ptys, aircraft behind a CommBox on a TCP port or pty, "
+        "or as ArduPlane-like MAVLink vehicles on a TCP port.",
     )
     p.add_argument(
         "--robots",
@@ -76,6 +77,20 @@ def register(subparsers) -> None:
         action="store_true",
         help="serve the CommBox on a pty (prints the device path)",
     )
+    p.add_argument(
+        "--mavlink-port",
+        type=Whole(0, 65535, "a TCP port"),
+        metavar="P",
+        help="serve the aircraft as ArduPlane-like MAVLink 2 vehicles on TCP port P "
+        "(system id = address; same faults as the CommBox; default: none)",
+    )
+    p.add_argument(
+        "--time-scale",
+        type=common.Real(0.0, 1000.0, lo_open=True),
+        default=1.0,
+        metavar="F",
+        help="simulated seconds per wall-clock second of the MAVLink aircraft (default 1)",
+    )
     for name, what in (("loss", "drop"), ("duplicate", "duplicate"), ("corrupt", "corrupt")):
         p.add_argument(
             f"--{name}",
@@ -101,8 +116,13 @@ def register(subparsers) -> None:
 def serve(args: argparse.Namespace) -> int:
     if args.robots <= 0 and args.aircraft <= 0:
         raise UsageError("nothing to serve: give --robots N and/or --aircraft N")
-    if args.aircraft > 0 and args.commbox_port is None and not args.commbox_pty:
-        raise UsageError("--aircraft needs --commbox-port P and/or --commbox-pty")
+    if (
+        args.aircraft > 0
+        and args.commbox_port is None
+        and not args.commbox_pty
+        and args.mavlink_port is None
+    ):
+        raise UsageError("--aircraft needs --commbox-port P, --commbox-pty or --mavlink-port P")
     if args.robots and not args.pty and args.port and args.port + args.robots - 1 > 65535:
         raise UsageError(f"--port {args.port}: robots 1-{args.robots} need ports up to 65535")
     stop = threading.Event()
@@ -137,7 +157,21 @@ def serve(args: argparse.Namespace) -> int:
             subclass=args.subclass,
             pty=args.pty,
         )
-    if args.aircraft > 0:
+    faults = dict(
+        loss=args.loss,
+        duplicate=args.duplicate,
+        corrupt=args.corrupt,
+        delay_ms=args.delay,
+        seed=args.seed,
+    )
+    if args.aircraft > 0 and args.mavlink_port is not None:
+        from sim.mavlink.serve import serve_mavlink
+
+        server(
+            serve_mavlink, "mavlink", n=args.aircraft, mavlink_port=args.mavlink_port,
+            host=args.host, time_scale=args.time_scale, **faults,
+        )  # fmt: skip
+    if args.aircraft > 0 and (args.commbox_port is not None or args.commbox_pty):
         from sim.uav.serve import serve_aircraft
 
         server(
