@@ -4,7 +4,13 @@
   matched by packet ID (and source address and type); it is resent with the same ID on timeout,
   up to `retries` times (guaranteed packets: until acknowledged or cancelled), then fails with a
   clear reason. A refusal in the acknowledgement fails it at once, without a retry.
-- The autopilot executes a repeated packet ID only once, so a resend after a lost ack is safe.
+- The autopilot executes a repeated packet ID only once within a session, so a resend after a
+  lost ack is safe. Before its first command to an aircraft the client opens its session there
+  (SESSION with this client's random epoch), so the autopilot forgets the commands of an
+  earlier station process whose packet IDs this one may repeat.
+- A packet that cannot be encoded (a value its field cannot carry) is refused at `submit`
+  (state REFUSED, with the reason, and a "refused" event); it is never sent. Nothing a
+  command, a frame or a listener does stops the client thread: errors become "error" events.
 - Command IDs use 0..127 per destination, telemetry polls 128..255, so a late reply to a poll
   can never be credited to a command (and a late ack never to a newer command).
 - The polling scheduler asks each polled aircraft for standard (249) then navigation (248)
@@ -42,6 +48,8 @@ class CmdState(enum.Enum):
     SENT = "pending"
     ACKED = "acked"
     FAILED = "failed"
+    REFUSED = "refused"
+    """Refused by the station before sending (the packet cannot be encoded)."""
     CANCELLED = "cancelled"
 
 
@@ -66,7 +74,7 @@ class Command:
 
     @property
     def done(self) -> bool:
-        return self.state in (CmdState.ACKED, CmdState.FAILED, CmdState.CANCELLED)
+        return self.state in (CmdState.ACKED, CmdState.FAILED, CmdState.REFUSED, CmdState.CANCELLED)
 
     @property
     def ok(self) -> bool:
@@ -136,6 +144,10 @@ class CommBoxClient:
         self._rng = rng
         self._cmd_pid: dict[int, int] = {}
         self._poll_pid = 128 + rng.randrange(128)
+        self.epoch = rng.getrandbits(32)
+        """This client's session epoch, announced to each aircraft before its first command."""
+        self._session_open: set[int] = set()
+        self._session_for: dict[int, Command] = {}  # addr -> command a session was tried for
         self.listeners: list[Listener] = []
         self.health: dict[int, LinkHealth] = {}
         self.poll_addrs: list[int] = []
@@ -183,9 +195,22 @@ class CommBoxClient:
         )
         with self.lock:
             cmd.t_submit = self.clock()
-            self.queues.setdefault(addr, collections.deque()).append(cmd)
             self._health(addr)
+            unfit = self._unencodable(cmd)
+            if unfit:
+                cmd._finish(CmdState.REFUSED, cmd.t_submit, f"not sent: {unfit}")
+                self._emit("refused", addr, cmd, cmd.t_submit)
+                return cmd
+            self.queues.setdefault(addr, collections.deque()).append(cmd)
         return cmd
+
+    def _unencodable(self, cmd: Command) -> str:
+        """'' if `cmd` can go on the wire, else why not (the field that cannot carry its value)."""
+        try:
+            encode_frame(P.make_frame(cmd.packet, self.src, cmd.addr, 0))
+        except CommBoxError as exc:
+            return str(exc)
+        return ""
 
     def cancel(self, cmd: Command, reason: str = "cancelled") -> None:
         with self.lock:
@@ -257,6 +282,10 @@ class CommBoxClient:
                     for addr in list(self.queues) + list(self.outstanding):
                         self.cancel_all(addr, f"link failed: {exc}")
                 self._stop.wait(0.5)
+            except Exception as exc:  # noqa: BLE001 - a bug must not stop polling for good
+                self.error = f"CommBox client: {type(exc).__name__}: {exc}"
+                self._emit("error", 0, self.error, self.clock())
+                self._stop.wait(0.05)
 
     # --- internals -----------------------------------------------------------------------
     def _health(self, addr: int) -> LinkHealth:
@@ -266,8 +295,14 @@ class CommBoxClient:
         return h
 
     def _emit(self, kind: str, addr: int, obj: object, now: float) -> None:
+        """Tell every listener; one that raises is reported (an "error" event), not fatal."""
         for fn in list(self.listeners):
-            fn(kind, addr, obj, now)
+            try:
+                fn(kind, addr, obj, now)
+            except Exception as exc:  # noqa: BLE001 - the link outlives a listener's bug
+                self.error = f"listener {getattr(fn, '__name__', fn)} failed on {kind}: {exc!r}"
+                if kind != "error":
+                    self._emit("error", addr, self.error, now)
 
     def _write(self, fr: Frame) -> None:
         self.transport.write(encode_frame(fr))
@@ -283,12 +318,50 @@ class CommBoxClient:
         for addr, q in self.queues.items():
             if addr in self.outstanding or not q:
                 continue
+            head = q[0]
+            if (
+                addr != P.COMMBOX_ADDR
+                and addr not in self._session_open
+                and self._session_for.get(addr) is not head
+                and head.packet.TYPE != PT.SESSION
+            ):
+                self._session_for[addr] = head  # once per command: a failed session is not
+                q.appendleft(self._session_command(head))  # retried before the same one
             cmd = q.popleft()
             cmd.pid = self._next_cmd_pid(addr)
             cmd.state = CmdState.SENT
             cmd.t_sent = now
             self.outstanding[addr] = cmd
             self._transmit(cmd, now)
+
+    def _session_command(self, head: Command) -> Command:
+        """SESSION(epoch) for `head.addr`, as persistent as the command it precedes."""
+        cmd = Command(
+            head.addr,
+            P.Session(self.epoch),
+            "session",
+            guaranteed=head.guaranteed,
+            timeout=head.timeout,
+            retries=head.retries,
+        )
+        cmd.t_submit = head.t_submit
+        return cmd
+
+    def _session_reply(self, cmd: Command, ack: P.Ack, now: float) -> None:
+        """An acknowledged session is open; an autopilot that does not know SESSION (an
+        older one) refuses it, and is then used as before, with a warning ("error" event)."""
+        self._session_open.add(cmd.addr)
+        cmd.reply = ack
+        if ack.status == Status.OK:
+            cmd._finish(CmdState.ACKED, now)
+            return
+        cmd._finish(CmdState.FAILED, now, ack.reason)
+        text = (
+            f"aircraft {cmd.addr} refused the session ({ack.reason}): a repeated packet ID "
+            "from an earlier station may be answered from its cache"
+        )
+        self.warnings.append(text)
+        self._emit("error", cmd.addr, text, now)
 
     def _rto(self, addr: int, cmd: Command) -> float:
         """Retransmission timeout: adaptive (srtt + max(4 rttvar, srtt / 2), Karn's rule),
@@ -316,7 +389,15 @@ class CommBoxClient:
     def _transmit(self, cmd: Command, now: float) -> None:
         cmd.attempts += 1
         cmd.deadline = now + self._rto(cmd.addr, cmd)
-        self._write(P.make_frame(cmd.packet, self.src, cmd.addr, cmd.pid))
+        try:
+            frame = encode_frame(P.make_frame(cmd.packet, self.src, cmd.addr, cmd.pid))
+        except CommBoxError as exc:  # changed after submit: refused, the link goes on
+            del self.outstanding[cmd.addr]
+            cmd._finish(CmdState.REFUSED, now, f"not sent: {exc}")
+            self._emit("refused", cmd.addr, cmd, now)
+            return
+        self.transport.write(frame)
+        self.sent_frames += 1
 
     def _timeouts(self, now: float) -> None:
         for addr, cmd in list(self.outstanding.items()):
@@ -429,6 +510,9 @@ class CommBoxClient:
             del self.outstanding[addr]
             h = self._health(addr)
             self._rtt_sample(addr, cmd, now)
+            if cmd.packet.TYPE == PT.SESSION:
+                self._session_reply(cmd, ack, now)
+                return
             if ack.status == Status.OK:
                 h.acks += 1
                 cmd.reply = ack

@@ -43,6 +43,7 @@ class PT(IntEnum):
     RC_DEST = 92
     RC_STICKS = 93
     BROADCAST = 94
+    SESSION = 95
     NAV = 248
     STD = 249
 
@@ -130,7 +131,10 @@ SF_BROADCAST = 1 << 0
 
 
 def _e7(deg: float) -> int:
+    """Degrees as int32 1e-7 degrees; raises ValueError/OverflowError for NaN/inf."""
     return int(round(deg * 1e7))
+
+_E7_FIELDS = ("lat", "lon", "rally_lat", "rally_lon")
 
 
 class Packet:
@@ -138,7 +142,25 @@ class Packet:
     FMT: ClassVar[str] = ""
 
     def encode(self) -> bytes:
-        return struct.pack("<" + self.FMT, *self._values())
+        """The payload; raises CommBoxError naming the field a value does not fit."""
+        try:
+            return struct.pack("<" + self.FMT, *self._values())
+        except (struct.error, OverflowError, ValueError, TypeError) as exc:
+            raise CommBoxError(self._unfit(exc)) from None
+
+    def _unfit(self, exc: Exception) -> str:
+        """Which field cannot be carried, e.g. 'FailsafeConfig.low_battery_cv = 100000'."""
+        codes = struct.Struct("<" + self.FMT).format.lstrip("<")
+        for f, code in zip(fields(self), codes):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            try:
+                struct.pack("<" + code, *self._field_value(f.name, value))
+            except (struct.error, OverflowError, ValueError, TypeError):
+                return f"{type(self).__name__}.{f.name} = {value!r} does not fit the packet"
+        return f"{type(self).__name__} cannot be encoded: {exc}"
+
+    def _field_value(self, name: str, value) -> tuple:
+        return (value,)
 
     def _values(self) -> tuple:
         return tuple(getattr(self, f.name) for f in fields(self))  # type: ignore[arg-type]
@@ -273,6 +295,9 @@ class Waypoint(Packet):
             _e7(self.rally_lon),
         )
 
+    def _field_value(self, name: str, value) -> tuple:
+        return (_e7(value),) if name in _E7_FIELDS else (value,)
+
     @classmethod
     def decode(cls, payload: bytes) -> Waypoint:
         size = struct.calcsize("<" + cls.FMT)
@@ -343,6 +368,17 @@ class Broadcast(Packet):
     TYPE = PT.BROADCAST
     FMT = "B"
     on: int = 0
+
+
+@dataclass
+class Session(Packet):
+    """A station opens its session with an aircraft (testbed-defined): the autopilot forgets
+    the remembered commands of the previous session from the same source address, so that
+    only a resend within one session is taken for a repeat."""
+
+    TYPE = PT.SESSION
+    FMT = "I"
+    epoch: int = 0
 
 
 def waypoint_list_crc(wps: list[Waypoint]) -> int:
@@ -446,14 +482,27 @@ def _size(layout) -> int:
     return off - 6 + struct.calcsize("<" + code)
 
 
+_F32_MAX = 3.4028234663852886e38
+
+
+def _field(code: str, enc, x) -> int | float:
+    """One telemetry value as its field carries it: integers clamped to the field (NaN -> 0,
+    +-inf -> the limits), float32 overflow -> +-inf; so any value an aircraft reports encodes."""
+    if code in _LIMITS:
+        lo, hi = _LIMITS[code]
+        try:
+            v = int(enc(x))
+        except (ValueError, OverflowError):
+            v = hi if x > 0 else lo if x < 0 else 0
+        return min(max(v, lo), hi)
+    v = float(enc(x))
+    return math.copysign(math.inf, v) if abs(v) > _F32_MAX else v
+
+
 def _pack(layout, values: dict) -> bytes:
     buf = bytearray(_size(layout))
     for name, code, off, (enc, _dec) in layout:
-        v = enc(values.get(name, 0) or 0)
-        if code in _LIMITS:
-            lo, hi = _LIMITS[code]
-            v = min(max(int(v), lo), hi)
-        struct.pack_into("<" + code, buf, off - 6, v)
+        struct.pack_into("<" + code, buf, off - 6, _field(code, enc, values.get(name, 0) or 0))
     return bytes(buf)
 
 
@@ -517,6 +566,7 @@ PACKETS: dict[int, type[Packet]] = {
         RcDest,
         RcSticks,
         Broadcast,
+        Session,
         NavTelemetry,
         StdTelemetry,
     )

@@ -1,7 +1,10 @@
 """Simulated Kestrel-class autopilot: executes CommBox packets, flies the modes.
 
 Every command is acknowledged by packet ID; a repeated packet (same source, ID, type and payload)
-is answered from a cache and executed only once. Unsafe requests are refused with a reason.
+within one station session is answered from a cache and executed only once. A SESSION packet
+with a new epoch from a source starts a new session: the cache of that source is forgotten, so
+a new station process whose packet IDs happen to repeat old ones is obeyed, not answered from
+the old session's replies. Unsafe or unflyable requests are refused with a reason.
 """
 
 from __future__ import annotations
@@ -20,6 +23,37 @@ K_PATH = 0.025
 K_ORBIT = 4.0
 TAKEOFF_ZONE = 20.0
 DEDUP_WINDOW = 64
+LOG_KEEP = 10_000
+"""Entries kept of the executed-command and event logs (older ones are dropped)."""
+
+
+WAYPOINT_LIMITS = {
+    "alt": (-100.0, 10000.0),  # m above home
+    "airspeed": (0.0, 100.0),  # m/s
+    "radius": (0.0, 10000.0),  # m
+    "descent_rate": (0.0, 50.0),  # m/s
+    "break_alt": (0.0, 10000.0),  # m
+    "lat": (-90.0, 90.0),
+    "lon": (-180.0, 180.0),
+    "rally_lat": (-90.0, 90.0),
+    "rally_lon": (-180.0, 180.0),
+}
+"""What the simulated autopilot flies (deg, m, m/s); anything else is refused."""
+
+
+def _unflyable(wp: P.Waypoint) -> str:
+    """'' if every field of `wp` is finite and in WAYPOINT_LIMITS, else what is wrong."""
+    for name, (lo, hi) in WAYPOINT_LIMITS.items():
+        value = getattr(wp, name)
+        if not lo <= value <= hi:  # also false for NaN
+            return f"{name} {value:g} outside {lo:g}..{hi:g}"
+    return ""
+
+
+def _trim(log: list) -> None:
+    """Keep the last LOG_KEEP entries (trimmed in chunks, so appending stays O(1))."""
+    if len(log) > 2 * LOG_KEEP:
+        del log[:-LOG_KEEP]
 
 
 @dataclass
@@ -54,6 +88,8 @@ class Autopilot:
         self.foreign = 0
         self.duplicates = 0
         self._cache: OrderedDict = OrderedDict()
+        self._epochs: dict[int, int] = {}  # source address -> its current session epoch
+        self.sessions = 0
         self._staging: list | None = None
         self.wp_index = 0
         self.phase = ""
@@ -88,6 +124,8 @@ class Autopilot:
         self.last_rx = now  # RC transmitter packets do not count as contact with the station
         if frame.type in (PT.REQ_STD, PT.REQ_NAV):
             return [self._reply(frame, self.telemetry(frame.type, now))]
+        if frame.type == PT.SESSION:
+            return [self._session(frame)]
         key = (frame.src, frame.pid, frame.type, frame.payload)
         if key in self._cache:
             self.duplicates += 1
@@ -103,6 +141,20 @@ class Autopilot:
             self._cache.popitem(last=False)
         return out
 
+    def _session(self, frame: Frame) -> Frame:
+        """A new epoch from `frame.src` forgets that source's remembered commands; the same
+        epoch again (a resend) changes nothing. Never cached, never logged as executed."""
+        try:
+            epoch = P.Session.decode(frame.payload).epoch  # type: ignore[attr-defined]
+        except CommBoxError as exc:
+            return self._ack(frame, Status.BAD_PACKET, str(exc))
+        if self._epochs.get(frame.src) != epoch:
+            self._epochs[frame.src] = epoch
+            self.sessions += 1
+            for key in [k for k in self._cache if k[0] == frame.src]:
+                del self._cache[key]
+        return self._ack(frame)
+
     def _reply(self, frame: Frame, pkt: P.Packet) -> Frame:
         return P.make_frame(pkt, self.addr, frame.src, frame.pid)
 
@@ -111,6 +163,11 @@ class Autopilot:
 
     def _log(self, frame: Frame, now: float, summary: str) -> None:
         self.executed.append(Executed(now, frame.type, frame.pid, frame.src, summary))
+        _trim(self.executed)
+
+    def _note(self, now: float, text: str) -> None:
+        self.events.append((now, text))
+        _trim(self.events)
 
     def _execute(self, frame: Frame, pkt: P.Packet, now: float) -> list[Frame]:  # noqa: C901
         ac = self.aircraft
@@ -163,13 +220,16 @@ class Autopilot:
             refuse = f"refused: packet type {t} not handled by the autopilot"
         if refuse:
             name = PT(t).name if t in PT._value2member_map_ else str(t)
-            self.events.append((now, f"{name}: {refuse}"))
+            self._note(now, f"{name}: {refuse}")
             status = Status.INCOMPLETE if t == PT.WPLIST_COMMIT else Status.REFUSED
             return [self._ack(frame, status, refuse)]
         self._log(frame, now, f"{PT(t).name} {pkt}")
         return [self._ack(frame)]
 
     def _waypoint(self, wp: P.Waypoint) -> str | None:
+        unflyable = _unflyable(wp)
+        if unflyable:
+            return f"refused: waypoint {unflyable}"
         if wp.slot == P.WpSlot.LIST:
             if self._staging is None:
                 return "refused: no waypoint upload in progress"
@@ -249,7 +309,7 @@ class Autopilot:
             self.hold_alt = max(ac.h, 30.0)
             self.loiter_radius = 50.0
         self.mode = mode
-        self.events.append((now, f"mode {Mode(mode).name} ({why})"))
+        self._note(now, f"mode {Mode(mode).name} ({why})")
         return None
 
     # --- guidance ------------------------------------------------------------------------
@@ -294,7 +354,7 @@ class Autopilot:
             touch[1] + out * math.sin(bearing),
         )
         self.capture_deadline = now + self._capture_allowance(wp, ac.h)
-        self.events.append((now, "landing: no capture, pattern moved out from touchdown"))
+        self._note(now, "landing: no capture, pattern moved out from touchdown")
 
     @staticmethod
     def _capture_allowance(wp: P.Waypoint, h: float) -> float:
@@ -425,13 +485,13 @@ class Autopilot:
                 continue
             if active and not self.failsafe_status & mask:
                 self.failsafe_status |= mask
-                self.events.append((now, f"failsafe {bit.name.lower()} raised"))
+                self._note(now, f"failsafe {bit.name.lower()} raised")
                 self._failsafe_action(bit, now)
             elif not active and self.failsafe_status & mask and bit != F.CRITICAL_BATTERY:
                 if bit == F.LOW_BATTERY and volts < fs.low_battery_cv / 100 + 0.2:
                     continue  # hysteresis: a sagging battery does not clear the bit
                 self.failsafe_status &= ~mask
-                self.events.append((now, f"failsafe {bit.name.lower()} cleared"))
+                self._note(now, f"failsafe {bit.name.lower()} cleared")
 
     def _failsafe_action(self, bit: int, now: float) -> None:
         F = P.Failsafe

@@ -1,11 +1,16 @@
-"""Serve simulated aircraft behind a CommBox on a TCP port and/or a pty, on the wall clock."""
+"""Serve simulated aircraft behind a CommBox on a TCP port and/or a pty, on the wall clock.
+
+The TCP side waits with a `selectors` selector (epoll where there is one), so descriptor numbers
+above 1024 are fine, and serves at most `max_clients` stations at once: a connection beyond that
+gets one line saying why and is closed. Bytes from the aircraft go to every connected station.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import errno
 import os
-import select
+import selectors
 import socket
 import threading
 import time
@@ -14,6 +19,9 @@ from collections.abc import Callable
 
 from sim.uav.faults import FaultConfig
 from sim.uav.world import UavWorld
+
+MAX_CLIENTS = 32
+"""Stations served at once on the CommBox TCP port (a console and a few `gcs uav` runs)."""
 
 
 class CommBoxServer:
@@ -26,9 +34,12 @@ class CommBoxServer:
         commbox_pty: bool = False,
         host: str = "127.0.0.1",
         time_scale: float = 1.0,
+        max_clients: int = MAX_CLIENTS,
     ) -> None:
         self.world = world
         self.time_scale = time_scale
+        self.max_clients = max_clients
+        self.refused_connections = 0
         self.endpoints: list[str] = []
         self.listener: socket.socket | None = None
         self.clients: list[socket.socket] = []
@@ -36,15 +47,17 @@ class CommBoxServer:
         self.pty_path: str | None = None
         self.stop_event = threading.Event()
         self.error: Exception | None = None
+        self.selector = selectors.DefaultSelector()
         if commbox_port is not None:
             ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
             ls.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             ls.bind((host, commbox_port))
-            ls.listen(4)
+            ls.listen(16)
             ls.setblocking(False)
             self.listener = ls
             self.port = ls.getsockname()[1]
             self.endpoints.append(f"tcp://{host}:{self.port}")
+            self.selector.register(ls, selectors.EVENT_READ)
         if commbox_pty:
             master, slave = os.openpty()
             tty.setraw(slave)
@@ -52,7 +65,9 @@ class CommBoxServer:
             self.master, self._slave = master, slave
             self.pty_path = os.ttyname(slave)
             self.endpoints.append(self.pty_path)
+            self.selector.register(master, selectors.EVENT_READ)
         if not self.endpoints:
+            self.selector.close()
             raise ValueError("serve at least one endpoint: a TCP port or a pty")
         self.t0 = time.monotonic()
 
@@ -71,48 +86,34 @@ class CommBoxServer:
             self.close()
 
     def poll_once(self, timeout: float) -> None:
-        rl: list = [c for c in self.clients]
-        if self.listener is not None:
-            rl.append(self.listener)
-        if self.master is not None:
-            rl.append(self.master)
-        try:
-            ready, _, _ = select.select(rl, [], [], timeout)
-        except (OSError, ValueError):
-            ready = []
-        for r in ready:
+        for key, _ in self.selector.select(timeout):
+            r = key.fileobj
             if r is self.listener:
-                with contextlib.suppress(OSError):
-                    c, _ = self.listener.accept()
-                    c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                    c.setblocking(False)
-                    self.clients.append(c)
-            elif r is self.master:
+                self._accept()
+            elif r == self.master:
                 try:
-                    data = os.read(self.master, 65536)
+                    data = os.read(self.master, 65536)  # type: ignore[arg-type]
                 except OSError:
                     data = b""
                 if data:
                     self.world.station_write(data)
             else:
                 try:
-                    data = r.recv(65536)
+                    data = r.recv(65536)  # type: ignore[union-attr]
                 except OSError:
                     data = b""
                 if data:
                     self.world.station_write(data)
                 else:
-                    self.clients.remove(r)
-                    r.close()
+                    self._drop(r)  # type: ignore[arg-type]
         self.world.advance(self.now())
         out = self.world.station_read()
         if out:
             for c in list(self.clients):
                 try:
                     c.sendall(out)
-                except OSError:
-                    self.clients.remove(c)
-                    c.close()
+                except OSError:  # gone, or not reading (its buffer is full): dropped
+                    self._drop(c)
             if self.master is not None:
                 try:
                     os.write(self.master, out)
@@ -120,10 +121,33 @@ class CommBoxServer:
                     if exc.errno not in (errno.EAGAIN, errno.EIO):
                         raise
 
-    def close(self) -> None:
-        for c in self.clients:
+    def _accept(self) -> None:
+        assert self.listener is not None
+        try:
+            c, _ = self.listener.accept()
+        except OSError:  # the connection went away, or out of descriptors: try again later
+            return
+        if len(self.clients) >= self.max_clients:
+            self.refused_connections += 1
+            with contextlib.suppress(OSError):
+                c.send(f"CommBox: busy, {self.max_clients} stations connected already\n".encode())
             c.close()
-        self.clients.clear()
+            return
+        c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        c.setblocking(False)
+        self.clients.append(c)
+        self.selector.register(c, selectors.EVENT_READ)
+
+    def _drop(self, c: socket.socket) -> None:
+        if c in self.clients:
+            self.clients.remove(c)
+            with contextlib.suppress(KeyError, ValueError):
+                self.selector.unregister(c)
+        c.close()
+
+    def close(self) -> None:
+        for c in list(self.clients):
+            self._drop(c)
         if self.listener is not None:
             self.listener.close()
             self.listener = None
@@ -131,6 +155,7 @@ class CommBoxServer:
             os.close(self.master)
             os.close(self._slave)
             self.master = None
+        self.selector.close()
 
 
 def serve_aircraft(

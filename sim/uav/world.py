@@ -9,6 +9,7 @@ serialises packets on the air.
 
 from __future__ import annotations
 
+import collections
 import heapq
 import itertools
 import math
@@ -16,7 +17,7 @@ import threading
 from dataclasses import dataclass, field
 
 from drivers.commbox import packets as P
-from drivers.commbox.framing import Decoder, Frame, encode_frame
+from drivers.commbox.framing import CommBoxError, Decoder, Frame, encode_frame
 from drivers.commbox.packets import COMMBOX_ADDR, PT, Status
 from sim.uav.aircraft import DEFAULT_HOME, Aircraft, ne_to_latlon
 from sim.uav.autopilot import Autopilot
@@ -25,15 +26,26 @@ from sim.uav.faults import FaultConfig, FaultInjector
 PHYS_DT = 0.05
 RC_PERIOD = 1.0 / 13.0
 BROADCAST_PERIOD = 1.0 / 6.0
+RADIO_LOG_MAX = 50_000
+"""Radio records kept (the newest): about an hour of two aircraft polled at 2 Hz."""
 
 
-@dataclass
+@dataclass(slots=True)
 class RadioRecord:
     t: float
     direction: str  # "up" (to aircraft) or "down"
     addr: int
     type: int
     pid: int
+
+
+def _sticks_out_of_range(s: P.RcSticks) -> str:
+    """'' if the transmitter could send these sticks (percent), else the refusal."""
+    for name, lo in (("aileron", -100), ("elevator", -100), ("throttle", 0), ("rudder", -100)):
+        value = getattr(s, name)
+        if not lo <= value <= 100:
+            return f"refused: {name} {value} % outside {lo}..100"
+    return ""
 
 
 @dataclass
@@ -67,16 +79,20 @@ class UavWorld:
         self._next_bcast = 0.0
         self.rc_dest = 1
         self.rc_sticks = P.RcSticks(0, 0, 0, 0)
-        self.radio_log: list[RadioRecord] = []
+        self.radio_log: collections.deque[RadioRecord] = collections.deque(maxlen=RADIO_LOG_MAX)
         self.silent: set[int] = set()
         """Aircraft whose radio is dead (they neither hear nor are heard): a per-aircraft outage."""
         self.commbox_dropped = 0
+        self.malformed = 0
+        """Frames with a good check that the CommBox or an autopilot could not use (dropped)."""
+        self.malformed_notes: collections.deque[str] = collections.deque(maxlen=20)
+        self.internal_errors = 0
 
     # --- station side --------------------------------------------------------------------
     def station_write(self, data: bytes) -> None:
         with self.lock:
             for fr in self._station_dec.feed(data):
-                self._from_station(fr)
+                self._guarded(self._from_station, fr)
             self.commbox_dropped = (
                 self._station_dec.stats.bad_check + self._station_dec.stats.bad_escape
             )
@@ -93,18 +109,31 @@ class UavWorld:
             return
         self._uplink(encode_frame(fr), fr)
 
+    def _drop(self, fr: Frame, why: str) -> None:
+        self.malformed += 1
+        self.malformed_notes.append(f"type {fr.type} from {fr.src} to {fr.dst}: {why}")
+
     def _commbox_packet(self, fr: Frame) -> None:
         status, reason = Status.OK, ""
-        if fr.type == PT.RC_DEST:
-            addr = P.RcDest.decode(fr.payload).addr
-            if addr not in self.autopilots:
-                status, reason = Status.REFUSED, f"refused: no aircraft at address {addr}"
+        try:
+            if fr.type == PT.RC_DEST:
+                addr = P.RcDest.decode(fr.payload).addr  # type: ignore[attr-defined]
+                if addr not in self.autopilots:
+                    status, reason = Status.REFUSED, f"refused: no aircraft at address {addr}"
+                else:
+                    self.rc_dest = addr
+            elif fr.type == PT.RC_STICKS:
+                sticks: P.RcSticks = P.RcSticks.decode(fr.payload)  # type: ignore[assignment]
+                reason = _sticks_out_of_range(sticks)
+                if reason:
+                    status = Status.REFUSED
+                else:
+                    self.rc_sticks = sticks
             else:
-                self.rc_dest = addr
-        elif fr.type == PT.RC_STICKS:
-            self.rc_sticks = P.RcSticks.decode(fr.payload)
-        else:
-            status, reason = Status.REFUSED, f"refused: CommBox does not handle type {fr.type}"
+                status, reason = Status.REFUSED, f"refused: CommBox does not handle type {fr.type}"
+        except CommBoxError as exc:  # wrong payload length: answered, counted, never fatal
+            self._drop(fr, str(exc))
+            status, reason = Status.BAD_PACKET, str(exc)
         ack = P.make_frame(P.Ack(fr.type, status, reason), COMMBOX_ADDR, fr.src, fr.pid)
         self._out += encode_frame(ack)
 
@@ -144,8 +173,20 @@ class UavWorld:
             if addr in self.silent:
                 continue
             for fr in self._air_dec[addr].feed(data):
-                for reply in ap.receive(fr, t):
-                    self._downlink(reply, t)
+                self._guarded(self._to_aircraft, fr, ap, t)
+
+    def _to_aircraft(self, fr: Frame, ap: Autopilot, t: float) -> None:
+        for reply in ap.receive(fr, t):
+            self._downlink(reply, t)
+
+    def _guarded(self, handle, fr: Frame, *args) -> None:
+        """One frame never stops the CommBox: a frame whose handling fails is dropped and
+        counted in `internal_errors` (a simulator bug; the fuzz test keeps it at 0)."""
+        try:
+            handle(fr, *args)
+        except Exception as exc:  # noqa: BLE001 - counted and noted, the radio goes on
+            self.internal_errors += 1
+            self._drop(fr, f"{type(exc).__name__}: {exc}")
 
     # --- time ----------------------------------------------------------------------------
     def advance(self, t_end: float) -> None:

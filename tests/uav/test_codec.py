@@ -56,6 +56,7 @@ SAMPLES: list[P.Packet] = [
     P.RcDest(2),
     P.RcSticks(-100, 100, 55, 0),
     P.Broadcast(1),
+    P.Session(0xFEFDCCFF),
     P.StdTelemetry(
         {
             "altitude": 123.5,
