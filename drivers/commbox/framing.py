@@ -40,44 +40,43 @@ class Frame:
 
 
 def xor_check(data: bytes) -> int:
-    """The 16-bit pairwise XOR over `data` (first byte of a pair -> high byte)."""
-    hi = 0
-    lo = 0
-    n = len(data)
-    for i in range(0, n - 1, 2):
-        hi ^= data[i]
-        lo ^= data[i + 1]
-    if n % 2:
-        hi ^= data[-1]
-    return (hi << 8) | lo
+    """The 16-bit pairwise XOR over `data` (first byte of a pair -> high byte).
+
+    The bytes read as one big-endian integer of 16-bit words (an odd last byte padded into a
+    high byte), folded onto itself half by half: every word XORed into the lowest one."""
+    if len(data) % 2:
+        data = bytes(data) + b"\0"
+    words = len(data) // 2
+    x = int.from_bytes(data, "big")
+    while words > 1:
+        low = words // 2
+        x = (x >> (16 * low)) ^ (x & ((1 << (16 * low)) - 1))
+        words -= low
+    return x
 
 
 def stuff(data: bytes) -> bytes:
-    out = bytearray()
-    for b in data:
-        code = _STUFF.get(b)
-        if code is None:
-            out.append(b)
-        else:
-            out.append(ESC)
-            out.append(code)
-    return bytes(out)
+    out = bytes(data).replace(b"\xfd", b"\xfd\x00")  # the escape byte first: the later
+    for b, code in ((END, 1), (START, 2), (RSSI, 3)):  # replacements only add FD 01..03
+        out = out.replace(bytes([b]), bytes([ESC, code]))
+    return out
 
 
 def unstuff(data: bytes) -> bytes:
-    out = bytearray()
-    it = iter(data)
-    for b in it:
-        if b == ESC:
-            code = next(it, None)
-            if code is None or code not in _UNSTUFF:
-                shown = "<end>" if code is None else f"{code:02X}"
-                raise CommBoxError(f"bad escape sequence FD {shown}")
-            out.append(_UNSTUFF[code])
-        elif b in (START, END, RSSI):
+    data = bytes(data)
+    for b in (START, END, RSSI):
+        if b in data:
             raise CommBoxError(f"unescaped reserved byte 0x{b:02X} inside a frame")
-        else:
-            out.append(b)
+    first, *escaped = data.split(b"\xfd")
+    out = bytearray(first)
+    for i, part in enumerate(escaped):
+        if not part:  # FD at the very end, or FD FD
+            shown = "<end>" if i == len(escaped) - 1 else "FD"
+            raise CommBoxError(f"bad escape sequence FD {shown}")
+        if part[0] not in _UNSTUFF:
+            raise CommBoxError(f"bad escape sequence FD {part[0]:02X}")
+        out.append(_UNSTUFF[part[0]])
+        out += part[1:]
     return bytes(out)
 
 
@@ -159,36 +158,64 @@ class Decoder:
         self.stats = DecoderStats()
 
     def feed(self, data: bytes) -> list[Frame]:
+        """Every frame completed by `data`; the bytes are scanned a run at a time (from one
+        start or end byte to the next), not one by one."""
         out: list[Frame] = []
-        for b in data:
-            if b == START:
-                if self._in_frame and self._buf:
-                    self.stats.short += 1
-                    self.stats.note("frame cut by a new start byte")
+        i, n = 0, len(data)
+        while i < n:
+            if not self._in_frame:
+                j = data.find(START, i)
+                if j < 0:
+                    self.stats.junk_bytes += n - i
+                    break
+                self.stats.junk_bytes += j - i
                 self._in_frame = True
                 self._buf.clear()
-            elif not self._in_frame:
-                self.stats.junk_bytes += 1
-            elif b == END:
+                i = j + 1
+                continue
+            k = _next_mark(data, i)
+            stop = n if k < 0 else k
+            room = 2 * MAX_BODY + 1 - len(self._buf)  # bytes until the frame is too long
+            if stop - i >= room:
+                self.stats.overlong += 1
+                self.stats.note("frame longer than the maximum; dropped")
                 self._in_frame = False
-                try:
-                    out.append(decode_body(bytes(self._buf)))
-                    self.stats.frames += 1
-                except CommBoxError as exc:
-                    msg = str(exc)
-                    if msg.startswith("check"):
-                        self.stats.bad_check += 1
-                    elif "escape" in msg or "unescaped" in msg:
-                        self.stats.bad_escape += 1
-                    else:
-                        self.stats.short += 1
-                    self.stats.note(msg)
+                self._buf.clear()
+                i += room
+                continue
+            self._buf += data[i:stop]
+            if k < 0:
+                break
+            i = k + 1
+            if data[k] == START:
+                if self._buf:
+                    self.stats.short += 1
+                    self.stats.note("frame cut by a new start byte")
                 self._buf.clear()
             else:
-                self._buf.append(b)
-                if len(self._buf) > 2 * MAX_BODY:
-                    self.stats.overlong += 1
-                    self.stats.note("frame longer than the maximum; dropped")
-                    self._in_frame = False
-                    self._buf.clear()
+                self._in_frame = False
+                self._end_frame(out)
         return out
+
+    def _end_frame(self, out: list[Frame]) -> None:
+        try:
+            out.append(decode_body(bytes(self._buf)))
+            self.stats.frames += 1
+        except CommBoxError as exc:
+            msg = str(exc)
+            if msg.startswith("check"):
+                self.stats.bad_check += 1
+            elif "escape" in msg or "unescaped" in msg:
+                self.stats.bad_escape += 1
+            else:
+                self.stats.short += 1
+            self.stats.note(msg)
+        self._buf.clear()
+
+
+def _next_mark(data: bytes, i: int) -> int:
+    """Index of the first start or end byte at or after `i`, -1 if none."""
+    s, e = data.find(START, i), data.find(END, i)
+    if s < 0:
+        return e
+    return s if e < 0 else min(s, e)
