@@ -23,6 +23,8 @@ K_PATH = 0.025
 K_ORBIT = 4.0
 TAKEOFF_ZONE = 20.0
 DEDUP_WINDOW = 64
+MAX_WAYPOINTS = 1000
+"""Length of the longest flight plan the simulated autopilot stores."""
 LOG_KEEP = 10_000
 """Entries kept of the executed-command and event logs (older ones are dropped)."""
 
@@ -88,7 +90,7 @@ class Autopilot:
         self.foreign = 0
         self.duplicates = 0
         self._cache: OrderedDict = OrderedDict()
-        self._epochs: dict[int, int] = {}  # source address -> its current session epoch
+        self._epochs: OrderedDict[int, int] = OrderedDict()  # source -> its session epoch
         self.sessions = 0
         self._staging: list | None = None
         self.wp_index = 0
@@ -150,6 +152,9 @@ class Autopilot:
             return self._ack(frame, Status.BAD_PACKET, str(exc))
         if self._epochs.get(frame.src) != epoch:
             self._epochs[frame.src] = epoch
+            self._epochs.move_to_end(frame.src)
+            while len(self._epochs) > DEDUP_WINDOW:  # as many sources as cache entries
+                self._epochs.popitem(last=False)
             self.sessions += 1
             for key in [k for k in self._cache if k[0] == frame.src]:
                 del self._cache[key]
@@ -197,7 +202,11 @@ class Autopilot:
         elif t == PT.WAYPOINT:
             refuse = self._waypoint(pkt)  # type: ignore[arg-type]
         elif t == PT.WPLIST_BEGIN:
-            self._staging = [None] * int(pkt.count)  # type: ignore[attr-defined]
+            count = int(pkt.count)  # type: ignore[attr-defined]
+            if count > MAX_WAYPOINTS:
+                refuse = f"refused: {count} waypoints, the autopilot holds {MAX_WAYPOINTS}"
+            else:
+                self._staging = [None] * count
         elif t == PT.WPLIST_COMMIT:
             refuse = self._commit(pkt)  # type: ignore[arg-type]
         elif t == PT.WPLIST_INFO_REQ:
