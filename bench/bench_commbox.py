@@ -1,24 +1,46 @@
-"""Benchmark: upload and download of a 50-waypoint list at an emulated 57600 baud vs loss.
+"""Benchmarks of the CommBox link: list transfer time, acknowledgements, fuzzing.
 
-Lock-step simulated time (1 ms steps), polling off, seeded faults in both directions. The
-stop-and-wait lower bound is the air time of every request and its reply, back to back, for
-the same packets (what a lossless stop-and-wait link needs at this baud rate).
+upload (default): upload and download of a 50-waypoint list at an emulated 57600 baud vs loss.
+  Lock-step simulated time (1 ms steps), polling off, seeded faults in both directions. The
+  stop-and-wait lower bound is the air time of every request and its reply, back to back, for
+  the same packets (what a lossless stop-and-wait link needs at this baud rate).
+acks: does an exit-0 `gcs uav` operation mean the autopilot executed it? Per seed, two aircraft
+  behind the CommBox TCP server `gcs sim --aircraft 2 --commbox-port P [--loss --duplicate
+  --corrupt] --seed S` runs (the same server, in this process, so that the autopilot's own
+  execution log and mode are the ground truth), airborne with a flight plan; then `--ops`
+  alternating `gcs uav ... nav` / `loiter` commands, each from a fresh process. Counted: exit-0
+  operations, those not executed, and those that left the aircraft in another mode.
+fuzz: random and mutated frames (sim/uav/fuzz.py) into the CommBox's station side in process,
+  the radio and autopilot in simulated time: frames/s, resident memory, threads, descriptors.
 
-    python bench/bench_commbox.py [--seeds 5] [--min-timeout S]
+    python bench/bench_commbox.py [upload] [--seeds 5] [--min-timeout S]
+    python bench/bench_commbox.py acks [--seeds 20] [--ops 10]
+    python bench/bench_commbox.py fuzz [--frames 1000000]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import random
 import statistics
+import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 from drivers.commbox import packets as P  # noqa: E402
 from drivers.commbox.framing import encode_frame  # noqa: E402
+from drivers.commbox.packets import PT, Mode  # noqa: E402
 from gcs.uav.station import UavStation, offset_latlon  # noqa: E402
+from sim.uav.faults import FaultConfig  # noqa: E402
+from sim.uav.link import prepare  # noqa: E402
+from sim.uav.serve import CommBoxServer  # noqa: E402
+from sim.uav.world import UavWorld  # noqa: E402
 
 BAUD = 57600
 
@@ -79,9 +101,115 @@ def run(loss: float, seed: int, min_timeout: float | None) -> tuple[float, float
     return t1 - t0, t2 - t1, resends
 
 
+FAULTS = {"none": FaultConfig(), "loss 0.3, dup 0.1, corrupt 0.05": FaultConfig(0.3, 0.1, 0.05)}
+
+
+def flying(world: UavWorld) -> None:
+    """Both aircraft airborne (loitering), aircraft 1 with a two-waypoint flight plan."""
+    with world.lock:
+        prepare(world, "airborne")
+        ap = world.autopilots[1]
+        ap.waypoints = [
+            P.Waypoint(
+                P.WpSlot.LIST,
+                i,
+                P.WpKind.WAYPOINT,
+                70.0,
+                13.0,
+                *offset_latlon(*ap.home_latlon, n, 300.0),
+            )
+            for i, n in enumerate((0.0, 400.0))
+        ]
+
+
+def executions(world: UavWorld) -> tuple[int, int]:
+    with world.lock:
+        ap = world.autopilots[1]
+        return sum(1 for e in ap.executed if e.type == PT.MODE), int(ap.mode)
+
+
+def acks_one_seed(faults: FaultConfig, seed: int, ops: int) -> tuple[int, int, int, int]:
+    """(operations, exit 0, exit 0 but not executed, exit 0 but in another mode)."""
+    world = UavWorld(2, faults=faults, seed=seed)
+    flying(world)
+    srv = CommBoxServer(world, commbox_port=0)
+    thread = threading.Thread(target=srv.serve, daemon=True)
+    thread.start()
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    ok = not_executed = wrong_mode = 0
+    try:
+        for k in range(ops):
+            mode = Mode.NAV if k % 2 == 0 else Mode.LOITER
+            before, _ = executions(world)
+            rc = subprocess.run(
+                [sys.executable, "-m", "gcs", "uav", "--link", f"tcp://127.0.0.1:{srv.port}"]
+                + ["--addr", "1", "--logs", "/tmp/gcs-bench-logs", mode.name.lower()],
+                env=env,
+                capture_output=True,
+                timeout=60,
+            ).returncode
+            if rc != 0:
+                continue
+            after, now_mode = executions(world)
+            ok += 1
+            not_executed += after != before + 1
+            wrong_mode += now_mode != mode
+    finally:
+        srv.stop_event.set()
+        thread.join(5)
+    return ops, ok, not_executed, wrong_mode
+
+
+def acks(seeds: int, ops: int) -> None:
+    print(f"fresh `gcs uav` processes, alternating nav/loiter, {seeds} seeds x {ops} operations")
+    print(f"{'faults':32s} {'ops':>5} {'exit 0':>7} {'not executed':>13} {'wrong mode':>11}")
+    for name, faults in FAULTS.items():
+        tot = [0, 0, 0, 0]
+        for seed in range(seeds):
+            for i, v in enumerate(acks_one_seed(faults, seed, ops)):
+                tot[i] += v
+        print(f"{name:32s} {tot[0]:5d} {tot[1]:7d} {tot[2]:13d} {tot[3]:11d}")
+
+
+def rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def fuzz(count: int, seed: int = 20261221) -> None:
+    from sim.uav.fuzz import frames
+
+    world = UavWorld(2, seed=1)
+    prepare(world, "airborne")
+    rng = random.Random(seed)
+    t_sim, t0 = 0.0, time.perf_counter()
+    step = max(count // 10, 1)
+    print(f"{'frames':>9} {'frames/s':>9} {'RSS MB':>7} {'threads':>8} {'fds':>5}")
+    for i, data in enumerate(frames(rng, count, aircraft=2), start=1):
+        world.station_write(data)
+        if i % 50 == 0:
+            t_sim += 0.05
+            world.advance(t_sim)
+            world.station_read()
+        if i % step == 0:
+            rate = i / (time.perf_counter() - t0)
+            fds = len(os.listdir("/proc/self/fd"))
+            print(f"{i:9d} {rate:9.0f} {rss_mb():7.1f} {threading.active_count():8d} {fds:5d}")
+    st = world._station_dec.stats
+    print(
+        f"decoded {st.frames}, bad check {st.bad_check}, bad escape {st.bad_escape}, short "
+        f"{st.short}, overlong {st.overlong}, junk bytes {st.junk_bytes}; malformed dropped "
+        f"{world.malformed}, internal errors {world.internal_errors}; executed "
+        f"{[len(a.executed) for a in world.autopilots.values()]}, radio log {len(world.radio_log)}"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("what", nargs="?", choices=("upload", "acks", "fuzz"), default="upload")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds (upload 5, acks 20)")
+    ap.add_argument("--ops", type=int, default=10, help="acks: operations per seed (10)")
+    ap.add_argument("--frames", type=int, default=1_000_000, help="fuzz: frames (1 000 000)")
     ap.add_argument(
         "--min-timeout",
         type=float,
@@ -89,6 +217,13 @@ def main() -> int:
         help="floor of the adaptive ack timeout (default: the client's, 0.02 s)",
     )
     args = ap.parse_args()
+    if args.what == "acks":
+        acks(args.seeds or 20, args.ops)
+        return 0
+    if args.what == "fuzz":
+        fuzz(args.frames)
+        return 0
+    args.seeds = args.seeds or 5
     b_up, b_down = bound(plan((40.2338, -111.6585)))
     if args.min_timeout is None:
         from drivers.commbox.client import CommBoxClient

@@ -134,6 +134,7 @@ def _e7(deg: float) -> int:
     """Degrees as int32 1e-7 degrees; raises ValueError/OverflowError for NaN/inf."""
     return int(round(deg * 1e7))
 
+
 _E7_FIELDS = ("lat", "lon", "rally_lat", "rally_lon")
 
 
@@ -151,7 +152,7 @@ class Packet:
     def _unfit(self, exc: Exception) -> str:
         """Which field cannot be carried, e.g. 'FailsafeConfig.low_battery_cv = 100000'."""
         codes = struct.Struct("<" + self.FMT).format.lstrip("<")
-        for f, code in zip(fields(self), codes):  # type: ignore[arg-type]
+        for f, code in zip(fields(self), codes, strict=True):  # type: ignore[arg-type]
             value = getattr(self, f.name)
             try:
                 struct.pack("<" + code, *self._field_value(f.name, value))

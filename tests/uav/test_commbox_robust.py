@@ -86,7 +86,10 @@ def test_bogus_telemetry_and_a_failing_listener_are_survived(served_world, tmp_p
 
         st.client.listeners.insert(0, broken)
         assert st.wait_until(lambda: (tel := st.telemetry(1)) is not None and tel.nav, 5)
-        assert st.telemetry(1).nav["lat"] == pytest.approx(1e30, rel=1e-7) and st.telemetry(1).nav["lon"] == math.inf
+        assert (
+            st.telemetry(1).nav["lat"] == pytest.approx(1e30, rel=1e-7)
+            and st.telemetry(1).nav["lon"] == math.inf
+        )
         r = st.takeoff(1)
         assert not r.ok and "not sent" in r.message and "Waypoint.lat" in r.message
         assert any(e.kind == "refused" for e in st.events)
@@ -210,3 +213,20 @@ def test_radio_log_is_bounded(monkeypatch):
     world.advance(60.0)
     assert len(world.radio_log) == 500
     assert world.radio_log[-1].t > 59.5 and world.radio_log[0].t > 35.0
+
+
+def test_telemetry_fields_carry_any_value_the_aircraft_has():
+    """On main a NaN in any integer telemetry field (e.g. the desired altitude after a NaN
+    take-off altitude) raised in the simulator's telemetry encoder and ended the process."""
+    values = {
+        "altitude": math.nan,
+        "airspeed": math.inf,
+        "roll": -math.inf,
+        "battery": 1e40,
+        "avionics_timer": 1e40,
+        "desired_altitude": math.nan,
+    }
+    back = P.decode_packet(P.make_frame(P.StdTelemetry(values), 1, GCS_ADDR)).values
+    assert back["altitude"] == back["desired_altitude"] == -1000.0  # raw 0: the field's floor
+    assert back["airspeed"] == 65535 / 20 - 10 and back["roll"] == -32.768
+    assert back["battery"] == 255 / 5 and back["avionics_timer"] == math.inf

@@ -27,7 +27,14 @@ def flying_world(world: UavWorld) -> UavWorld:
         prepare(world, "airborne")
         ap = world.autopilots[1]
         ap.waypoints = [
-            P.Waypoint(P.WpSlot.LIST, i, P.WpKind.WAYPOINT, 70.0, 13.0, *ne_to_latlon(n, 300.0, ap.aircraft.home))
+            P.Waypoint(
+                P.WpSlot.LIST,
+                i,
+                P.WpKind.WAYPOINT,
+                70.0,
+                13.0,
+                *ne_to_latlon(n, 300.0, ap.aircraft.home),
+            )
             for i, n in enumerate((0.0, 400.0))
         ]
     return world
