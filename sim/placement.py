@@ -23,3 +23,17 @@ def circle_placement(team_size: int, radius: float = 1.0) -> np.ndarray:
     poses[:, 0] = radius * np.cos(ang)
     poses[:, 1] = radius * np.sin(ang)
     return poses
+
+
+ROBOT_SPACING = 0.5
+"""Least distance (m) between the centres of two robots placed at the start: an AmigoBot's
+body (skin included) fits in a circle of radius 0.202 m, so 0.5 m leaves 0.1 m between two."""
+
+
+def team_placement(team_size: int, radius: float = 1.0) -> np.ndarray:
+    """Algorithm 2.4's circle, widened when needed so that neighbours on it are at least
+    `ROBOT_SPACING` apart: the radius is max(radius, spacing / (2 sin(pi/n)))."""
+    n = int(team_size)
+    if n >= 2:
+        radius = max(radius, ROBOT_SPACING / (2.0 * np.sin(np.pi / n)))
+    return circle_placement(n, radius)

@@ -99,6 +99,13 @@ def register(subparsers) -> None:
         "e.g. for oscillators that share one reference point",
     )
     p.add_argument("--name", help="name of the run folder (default: the experiment's)")
+    p.add_argument(
+        "--log-format",
+        choices=("auto", "text", "team"),
+        default="auto",
+        help="robot logs: text (one ASCII file per robot), team (one team.npy) or auto "
+        "(text up to 64 robots; default)",
+    )
     p.set_defaults(func=run)
 
 
@@ -137,6 +144,7 @@ def run(args: argparse.Namespace) -> int:
         bus_loss=args.loss,
         bus_delay=args.delay,
         name=args.name,
+        log_format=args.log_format,
     )
     for warning in configuration_warnings(config):
         print(f"warning: {warning}", file=sys.stderr)
@@ -161,6 +169,8 @@ def run(args: argparse.Namespace) -> int:
         f"wall time: {result.wall_time:.2f} s ({speed:.0f}x real time)"
         + ("   stopped early" if result.stopped_early else "")
     )
+    if result.stop_reason:
+        print(result.stop_reason)
     print(
         f"final formation error: {result.formation_error:.3f} m   "
         f"worst virtual-centre estimate error: {result.vc_error:.3f} m"

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.experiment import topology
+
 MAX_STAGES = 9
 MAX_CODE = 16
 DF_CODES = frozenset({12, 13, 14})
@@ -60,7 +62,7 @@ class Stage:
         if not isinstance(other, Stage):
             return NotImplemented
         return (
-            np.array_equal(self.matrix, other.matrix)
+            topology.same_matrix(self.matrix, other.matrix)
             and np.array_equal(self.leaders, other.leaders)
             and self.df == other.df
             and self.co == other.co
@@ -123,12 +125,24 @@ def parse_edf(text: str, source: str = "<string>", name: str | None = None) -> E
     """Parse and validate the text of an .edf file."""
     lines = list(_lines(text))
     sections: dict[int, dict[str, tuple[int, list[_Line]]]] = {}
+    rules: dict[int, dict[str, list[str]]] = {}  # sparse form: the rule after CM# / LA#
     i, n = 0, None
     if not lines:
         raise EdfError(source, None, "the file is empty; expected sections CM1, LA1, DF1, CO1")
+    try:
+        n = topology.team_size(lines[0].tokens)
+    except topology.TopologyError as exc:
+        raise EdfError(source, lines[0].number, exc.message) from None
+    sparse = n is not None
+    i = int(sparse)
     while i < len(lines):
         head = lines[i]
-        match = _HEADER.match(head.tokens[0]) if len(head.tokens) == 1 else None
+        match = _HEADER.match(head.tokens[0])
+        if match and len(head.tokens) > 1:
+            if not (sparse and match.group(1).upper() in ("CM", "LA")):
+                match = None
+            else:
+                rules.setdefault(int(match.group(2)), {})[match.group(1).upper()] = head.tokens[1:]
         if not match:
             raise EdfError(
                 source,
@@ -160,17 +174,29 @@ def parse_edf(text: str, source: str = "<string>", name: str | None = None) -> E
     if numbers != list(range(1, len(numbers) + 1)):
         missing = min(set(range(1, max(numbers) + 1)) - set(numbers))
         raise EdfError(source, None, f"stage {missing} is missing; stages must run 1, 2, ...")
-    stages = [_stage(number, sections[number], n or 0, source) for number in numbers]
+    stages = [
+        _stage(number, sections[number], n or 0, source, rules.get(number, {}))
+        for number in numbers
+    ]
     return Experiment(name or Path(source).stem, stages, source)
 
 
-def _stage(number: int, found: dict, n: int, src: str) -> Stage:
+def _stage(number: int, found: dict, n: int, src: str, rules: dict | None = None) -> Stage:
+    try:
+        return _stage_checked(number, found, n, src, rules or {})
+    except topology.TopologyError as exc:
+        raise EdfError(src, exc.line or found["CM"][0], exc.message) from None
+
+
+def _stage_checked(number: int, found: dict, n: int, src: str, rules: dict) -> Stage:
     for kind in SECTIONS:
         if kind not in found:
             last = max(line for line, _ in found.values())
             raise EdfError(src, last, f"stage {number} has no {kind}{number} section")
     head, rows = found["CM"]
-    if len(rows) != n or n == 0:
+    if "CM" in rules:
+        matrix = topology.stage_matrix(rules["CM"], [(r.number, r.tokens) for r in rows], n)
+    elif len(rows) != n or n == 0:
         raise EdfError(
             src,
             head,
@@ -178,6 +204,24 @@ def _stage(number: int, found: dict, n: int, src: str) -> Stage:
             if n
             else f"CM{number} has no rows",
         )
+    else:
+        matrix = _dense_matrix(rows, n, src)
+    head, (la,) = found["LA"][0], found["LA"][1][:1]
+    if "LA" in rules:
+        if rules["LA"] != ["rule"]:
+            raise EdfError(src, head, f"expected 'LA{number} rule', found {rules['LA']!r}")
+        code = lambda t: _whole(t, src, la.number, "a leader code", 0, MAX_CODE)  # noqa: E731
+        leaders = topology.leaders(la.tokens, n, la.number, code)
+    elif len(la.tokens) != n:
+        raise EdfError(src, la.number, f"expected {n} leader-array codes, found {len(la.tokens)}")
+    else:
+        leaders = np.array(
+            [_whole(t, src, la.number, "a leader code", 0, MAX_CODE) for t in la.tokens]
+        )
+    return Stage(matrix, leaders, *_df_co(found, leaders, src))
+
+
+def _dense_matrix(rows: list[_Line], n: int, src: str) -> np.ndarray:
     matrix = np.zeros((n, n), dtype=int)
     for r, row in enumerate(rows):
         if len(row.tokens) != n:
@@ -191,10 +235,10 @@ def _stage(number: int, found: dict, n: int, src: str) -> Stage:
                 f"expected 0 on the diagonal (a robot does not "
                 f"receive from itself), found 1 in row {r + 1}",
             )
-    head, (la,) = found["LA"][0], found["LA"][1][:1]
-    if len(la.tokens) != n:
-        raise EdfError(src, la.number, f"expected {n} leader-array codes, found {len(la.tokens)}")
-    leaders = np.array([_whole(t, src, la.number, "a leader code", 0, MAX_CODE) for t in la.tokens])
+    return matrix
+
+
+def _df_co(found: dict, leaders: np.ndarray, src: str) -> tuple:
     df_line = found["DF"][1][0]
     if len(df_line.tokens) != 4:
         raise EdfError(
@@ -227,7 +271,7 @@ def _stage(number: int, found: dict, n: int, src: str) -> Stage:
             co_line.tokens, ("xinit", "yinit", "vxinit", "vyinit", "alphax", "alphay"), strict=True
         )
     )
-    return Stage(matrix, leaders, (a, b, poe, shift), co)  # type: ignore[arg-type]
+    return (a, b, poe, shift), co
 
 
 def read_edf(path: str | Path) -> Experiment:
@@ -251,11 +295,22 @@ def format_edf(experiment: Experiment, pad: bool = False) -> str:
     if pad:
         stages += [stages[-1]] * (MAX_STAGES - len(stages))
     out: list[str] = []
+    sparse = any(topology.sp.issparse(stage.matrix) for stage in stages)
+    if sparse:
+        out.append(f"{topology.ROBOTS_KEYWORD} {experiment.n}")
     for number, stage in enumerate(stages, start=1):
-        out.append(f"CM{number}")
-        out.extend(" ".join(str(int(v)) for v in row) for row in stage.matrix)
-        out.append(f"LA{number}")
-        out.append(" ".join(str(int(v)) for v in stage.leaders))
+        if topology.sp.issparse(stage.matrix):
+            out.append(f"CM{number} edges")
+            out.extend(topology.format_matrix(stage.matrix))
+        else:
+            out.append(f"CM{number}")
+            out.extend(" ".join(str(int(v)) for v in row) for row in stage.matrix)
+        if sparse:
+            out.append(f"LA{number} rule")
+            out.append(topology.format_leaders(stage.leaders))
+        else:
+            out.append(f"LA{number}")
+            out.append(" ".join(str(int(v)) for v in stage.leaders))
         out.append(f"DF{number}")
         out.append(" ".join(_fmt(v) for v in stage.df))
         out.append(f"CO{number}")

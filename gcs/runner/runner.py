@@ -8,6 +8,9 @@ Real time: ticks follow the wall clock, as real links require.
 from __future__ import annotations
 
 import functools
+import json
+import os
+import signal
 import subprocess
 import threading
 import time
@@ -17,18 +20,30 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
-from controllers.base import EVERY, Gains
+from controllers.base import Gains
 from gcs import __version__
 from gcs.experiment.edf import MAX_STAGES, Experiment, format_edf
 from gcs.experiment.planner import Planner, PlannerConfig, PlannerSample
-from gcs.logbook import TeamLogWriter, create_run_folder, write_metadata
-from gcs.logbook.writer import FormatWorker
+from gcs.logbook import TeamLogWriter, create_run_folder
+from gcs.logbook.runs import METADATA
+from gcs.logbook.team import TEAM_FILE, TeamFileWriter
+from gcs.logbook.writer import LogWriteError
 from gcs.runner.bus import Bus
 from gcs.runner.links import Fleet, RobotLink, open_link
 from gcs.runner.team import Team
-from sim.placement import circle_placement
+from sim.placement import ROBOT_SPACING, team_placement
 from sim.world import WorldConfig
+
+TEXT_LOG_LIMIT = 64
+"""Runs of up to this many robots log one ASCII file per robot by default; larger ones one
+team file (`team.npy`): formatting text costs about 0.2 µs per value, a tenth of a
+10 000-robot tick's budget per column."""
+LOG_FORMATS = ("auto", "text", "team")
+VALIDATE_LIMIT = 512
+"""Stages of larger teams are not checked before a run (the checks use dense N x N
+matrices and their eigenvalues)."""
 
 ROBOT_COLUMNS = [
     "t",
@@ -56,6 +71,7 @@ ROBOT_COLUMNS = [
     "true_x",
     "true_y",
     "true_theta",
+    "link",
 ]
 PLANNER_COLUMNS = [
     "t",
@@ -114,6 +130,7 @@ class RunConfig:
     gains: Gains = field(default_factory=Gains)
     world: WorldConfig | None = None
     placement_radius: float = 1.0
+    """Radius (m) of the initial circle; widened when the team does not fit on it."""
     bus_loss: float = 0.0
     bus_delay: float = 0.0
     """Delay of the bus between robots (s), rounded to whole ticks of T: with d ticks a robot
@@ -124,6 +141,9 @@ class RunConfig:
     on_tick: Callable[[TickSnapshot], None] | None = None
     stop: threading.Event | None = None
     link_factory: Callable[[str], RobotLink] = open_link
+    log_format: str = "auto"
+    """"text": one ASCII file per robot; "team": one `team.npy`; "auto": text up to
+    `TEXT_LOG_LIMIT` robots, the team file beyond."""
 
 
 @dataclass
@@ -138,6 +158,12 @@ class RunResult:
     vc_error: float
     """Largest distance of a robot's virtual-centre estimate from the planner's (m)."""
     stopped_early: bool = False
+    stop_reason: str = ""
+    """Why the run ended before its duration, in one line ("" when it did not)."""
+    link_events: list[tuple[float, int, str]] = field(default_factory=list)
+    """(run time s, robot number, "lost" | "regained") in order."""
+    signal: int = 0
+    """The signal that interrupted the run (SIGINT for Ctrl-C), 0 when none did."""
 
 
 def enabled_robots(experiment: Experiment, robots: list[int] | None) -> np.ndarray:
@@ -163,13 +189,16 @@ def configuration_warnings(config: RunConfig) -> list[str]:
     from controllers.validate import validate_stage
 
     exp = config.experiment
+    if exp.n > VALIDATE_LIMIT:
+        return [f"stages of {exp.n} robots are not checked (checks run up to {VALIDATE_LIMIT})"]
     enabled = enabled_robots(exp, config.robots)
     gains = config.gains
     by_text: dict[str, list[int]] = {}
     for number, stage in enumerate(exp.stages, start=1):
         codes = np.where(enabled, stage.leaders, 0)
+        matrix = stage.matrix.toarray() if sp.issparse(stage.matrix) else stage.matrix
         for text in validate_stage(
-            stage.matrix,
+            matrix,
             codes,
             stage.shape_m,
             stage.co,
@@ -205,6 +234,39 @@ def _git_describe() -> str:
         return "unknown"
 
 
+def write_metadata_whole(folder: Path, metadata: dict) -> str:
+    """metadata.json replaced whole (a new file renamed over the old one), so a full disk
+    leaves the previous version rather than half of this one; "" or the one-line error."""
+    target = folder / METADATA
+    temporary = target.with_name(METADATA + ".new")
+    try:
+        temporary.write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
+        os.replace(temporary, target)
+    except OSError as exc:
+        temporary.unlink(missing_ok=True)
+        return f"{target}: cannot write ({exc.strerror})"
+    return ""
+
+
+def _signal_reason(exc: KeyboardInterrupt) -> tuple[int, str]:
+    """(signal number, one line) for an interrupted run: SIGINT unless told otherwise."""
+    signum = int(getattr(exc, "signum", 0) or signal.SIGINT)
+    try:
+        name = signal.Signals(signum).name
+    except ValueError:
+        name = f"signal {signum}"
+    return signum, f"interrupted by {name}"
+
+
+def arena_for(arena: tuple[float, float] | None, placement: np.ndarray, margin: float):
+    """`arena` widened, if needed, so that every robot of `placement` starts at least
+    `margin` metres inside its walls (None: no walls stays None)."""
+    if arena is None or not len(placement):
+        return arena
+    reach = np.abs(placement[:, :2]).max(axis=0) + margin
+    return (max(arena[0], 2.0 * float(reach[0])), max(arena[1], 2.0 * float(reach[1])))
+
+
 class Runner:
     """One run of an experiment; `run()` blocks until the duration is reached or stopped."""
 
@@ -215,16 +277,15 @@ class Runner:
         self.enabled = enabled_robots(exp, config.robots)
         self.rows = np.flatnonzero(self.enabled)
         """0-based indices of the robots that run (one log file each)."""
-        all_run = len(self.rows) == self.n
-        self._log_rows = EVERY if all_run else self.rows  # a view beats a gather
+        self._all_run = len(self.rows) == self.n
         self._team_rows = np.empty((self.n, len(ROBOT_COLUMNS)))
         """Every robot's log line of the tick when not all run; the running robots' rows
         are logged."""
-        self._codes_logged: np.ndarray | None = None
-        self._stage_logged = 0
         self._code_pair = np.zeros((self.n, 2))
         self._codes_stage = None
         self._codes_now = np.zeros(0, dtype=int)
+        if config.log_format not in LOG_FORMATS:
+            raise ValueError(f"log format must be one of {', '.join(LOG_FORMATS)}")
         if not 0.0 <= config.bus_delay < float("inf"):
             raise ValueError(f"bus delay must be a finite number >= 0 s, not {config.bus_delay}")
         self.delay_ticks = round(config.bus_delay / config.gains.T)
@@ -239,63 +300,66 @@ class Runner:
         duration = config.duration
         self.duration = MAX_STAGES * planner_cfg.stage_seconds if duration is None else duration
         self.run_dir: Path | None = None
+        self.log_format = config.log_format
+        if self.log_format == "auto":
+            self.log_format = "text" if len(self.rows) <= TEXT_LOG_LIMIT else "team"
+        self.placement = team_placement(len(self.rows), config.placement_radius)
+        world = config.world or WorldConfig(seed=config.seed)
+        arena = arena_for(world.arena, self.placement, 2.0 * ROBOT_SPACING)
+        self.world_config = world if arena == world.arena else _replace_arena(world, arena)
+        self._metadata: dict = {}
 
-    def _open_logs(self) -> tuple[TeamLogWriter, TeamLogWriter]:
+    def _open_logs(self) -> tuple[TeamLogWriter | TeamFileWriter, TeamLogWriter]:
         cfg = self.config
         exp = cfg.experiment
         started = datetime.now()
         self.run_dir = create_run_folder(cfg.logs_dir, cfg.name or exp.name, started)
         (self.run_dir / "experiment.edf").write_text(format_edf(exp))
-        write_metadata(
-            self.run_dir,
-            {
-                "experiment": exp.name,
-                "experiment_source": str(exp.source),
-                "path": cfg.path,
-                "seed": cfg.seed,
-                "software": f"gcs {__version__} ({_git_describe()})",
-                "start_time": started.isoformat(timespec="seconds"),
-                "clock": "realtime" if self.realtime else "lock-step",
-                "period_s": cfg.gains.T,
-                "duration_s": self.duration,
-                "robots": [int(r) + 1 for r in self.rows],
-                "links": {str(k): v for k, v in cfg.links.items()},
-                "gains": {k: v for k, v in vars(cfg.gains).items()},
-                "odometry_noise": (cfg.world or WorldConfig()).odometry_noise,
-                "bus_loss": cfg.bus_loss,
-                "bus_delay_s": round(self.delay_ticks * cfg.gains.T, 9),
-                "bus_delay_ticks": self.delay_ticks,
-            },
-        )
+        self._metadata = {
+            "experiment": exp.name,
+            "experiment_source": str(exp.source),
+            "path": cfg.path,
+            "seed": cfg.seed,
+            "software": f"gcs {__version__} ({_git_describe()})",
+            "start_time": started.isoformat(timespec="seconds"),
+            "clock": "realtime" if self.realtime else "lock-step",
+            "period_s": cfg.gains.T,
+            "duration_s": self.duration,
+            "actual_duration_s": None,
+            "stopped_early": None,
+            "stop_reason": None,
+            "link_events": [],
+            "robots": [int(r) + 1 for r in self.rows],
+            "links": {str(k): v for k, v in cfg.links.items()},
+            "gains": {k: v for k, v in vars(cfg.gains).items()},
+            "odometry_noise": self.world_config.odometry_noise,
+            "arena_m": self.world_config.arena,
+            "bus_loss": cfg.bus_loss,
+            "bus_delay_s": round(self.delay_ticks * cfg.gains.T, 9),
+            "bus_delay_ticks": self.delay_ticks,
+            "robot_logs": TEAM_FILE if self.log_format == "team" else "robotN.txt",
+        }
+        error = write_metadata_whole(self.run_dir, self._metadata)
+        if error:
+            raise LogWriteError(error)
         comments = [
             f"gcs {__version__} experiment {exp.name} path {cfg.path} seed {cfg.seed}",
             "units: s, m, rad, m/s, rad/s",
         ]
-        robots = TeamLogWriter(
-            [self.run_dir / f"robot{r + 1}.txt" for r in self.rows], ROBOT_COLUMNS, comments
-        )
-        # One file fed one row per tick, written in place into the team writer's buffer.
+        numbers = [int(r) + 1 for r in self.rows]
+        if self.log_format == "team":
+            robots = TeamFileWriter(self.run_dir / TEAM_FILE, ROBOT_COLUMNS, numbers)
+        else:
+            paths = [self.run_dir / f"robot{number}.txt" for number in numbers]
+            robots = TeamLogWriter(paths, ROBOT_COLUMNS, comments)
         planner = TeamLogWriter([self.run_dir / "planner.txt"], PLANNER_COLUMNS, comments)
-        self._log_worker = FormatWorker([*robots.files, *planner.files])
-        robots.use_worker(self._log_worker)
-        planner.use_worker(self._log_worker)
         return robots, planner
-
-    def _close_logs(self, robots: TeamLogWriter, planner: TeamLogWriter) -> None:
-        """Every queued row to the worker, the worker to the end, then the files."""
-        robots.flush()
-        planner.flush()
-        self._log_worker.close()
-        robots.close()
-        planner.close()
 
     def run(self) -> RunResult:
         cfg = self.config
-        world_cfg = cfg.world or WorldConfig(seed=cfg.seed)
-        placement = circle_placement(int(self.enabled.sum()), cfg.placement_radius)
         links = {number - 1: cfg.link_factory(url) for number, url in cfg.links.items()}
         try:
-            fleet = Fleet(self.n, self.enabled, placement, world_cfg, links)
+            fleet = Fleet(self.n, self.enabled, self.placement, self.world_config, links)
         except BaseException:
             for link in links.values():
                 link.close()
@@ -312,24 +376,36 @@ class Runner:
         sample: PlannerSample | None = None
         out = None
         done = 0
-        stopped = False
+        reason, signum = "", 0
+        lost: set[int] = set()
+        events: list[tuple[float, int, str]] = []
+        up = np.ones(self.n)
         try:
             for _ in range(ticks):
                 if cfg.stop is not None and cfg.stop.is_set():
-                    stopped = True
+                    reason = "stopped by the operator"
                     break
                 sample = self.planner.sample()
                 codes = self._codes(sample.stage)
                 pose, vel, true = fleet.observe()
+                if links:
+                    lost = self._link_changes(fleet, lost, sample.t, events)
+                    up[:] = 1.0
+                    up[list(lost)] = 0.0
                 links_now = self.bus.links(sample.stage.matrix, codes)
                 out = self.team.tick(
                     sample.t, links_now, codes, pose, vel, sample.reference, sample.stage_started
                 )
                 fleet.command(out.v, out.omega)
-                self._robot_rows(robot_log.next_block(), sample, codes, pose, vel, true, out)
-                robot_log.commit()
+                block = robot_log.next_block()
+                self._robot_rows(block, sample, codes, pose, vel, true, out, up, lost)
                 self._planner_row(planner_log.next_block()[0], sample)
-                planner_log.commit()
+                try:
+                    robot_log.commit()
+                    planner_log.commit()
+                except LogWriteError as exc:
+                    reason = f"stopped: {exc}"
+                    break
                 if cfg.on_tick is not None:
                     cfg.on_tick(self._snapshot(sample, codes, pose, true, vel, out, fleet))
                 if self.realtime:
@@ -339,19 +415,52 @@ class Runner:
                         time.sleep(delay)
                 fleet.advance(period)
                 done += 1
-        except KeyboardInterrupt:  # Ctrl-C ends the run cleanly: logs closed, robots stopped
-            stopped = True
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: robots stopped, logs whole
+            signum, reason = _signal_reason(exc)
         finally:
-            fleet.close()
-            self._close_logs(robot_log, planner_log)
-        return self._result(sample, out, done * period, time.monotonic() - wall_start, stopped)
+            try:
+                fleet.close()  # zero command, ENABLE 0 and CLOSE to every link
+            finally:
+                reason = self._close_logs(robot_log, planner_log, reason)
+                self._final_metadata(done * period, reason, events)
+        result = self._result(sample, out, done * period, time.monotonic() - wall_start, reason)
+        result.link_events, result.signal = events, signum
+        return result
 
-    def _robot_rows(self, block, sample, codes, pose, vel, true, out) -> None:
+    def _link_changes(self, fleet: Fleet, lost: set[int], t: float, events: list) -> set[int]:
+        """The rows whose link is lost now; each change since `lost` appended to `events`."""
+        now = set(fleet.lost_links())
+        for row in sorted(now - lost):
+            events.append((round(t, 9), row + 1, "lost"))
+        for row in sorted(lost - now):
+            events.append((round(t, 9), row + 1, "regained"))
+        return now
+
+    def _close_logs(self, robots, planner, reason: str) -> str:
+        """Every queued row to its file; the stop reason, or why the logs could not close."""
+        for log in (robots, planner):
+            try:
+                log.close()
+            except LogWriteError as exc:
+                reason = reason or f"stopped: {exc}"
+        return reason
+
+    def _final_metadata(self, sim_time: float, reason: str, events: list) -> None:
+        assert self.run_dir is not None
+        self._metadata.update(
+            actual_duration_s=round(sim_time, 9),
+            stopped_early=bool(reason),
+            stop_reason=reason,
+            link_events=[list(e) for e in events],
+        )
+        write_metadata_whole(self.run_dir, self._metadata)
+
+    def _robot_rows(self, block, sample, codes, pose, vel, true, out, up, lost) -> None:
         """Fill `block` with this tick's lines of the robot logs, one row per running robot
-        (ROBOT_COLUMNS), joined by one `concatenate`: on a few robots each numpy call costs
-        the same whatever its size, so one call, not 14."""
+        (ROBOT_COLUMNS), joined by one `concatenate`. A robot whose link is lost has NaN
+        pose and velocity and link 0 (its last pose would claim a position it may not hold)."""
         msg = out.next
-        team = block if self._log_rows is EVERY else self._team_rows
+        team = block if self._all_run else self._team_rows
         team[:, 0] = sample.t
         np.concatenate(
             (
@@ -367,18 +476,20 @@ class Runner:
                 msg["xi"],
                 msg["zeta"],
                 true,
+                up[:, None],
             ),
             axis=1,
             out=team[:, 1:],
         )
+        if lost:
+            team[list(lost), 1:6] = np.nan
         if team is not block:
-            block[:] = team[self._log_rows]
+            block[:] = team[self.rows]
 
     def _code_columns(self, codes: np.ndarray, stage: int) -> np.ndarray:
-        """The (code, stage) columns of the robot logs, kept while the stage holds."""
-        if codes is not self._codes_logged or stage != self._stage_logged:
-            self._codes_logged, self._stage_logged = codes, stage
-            self._code_pair = np.column_stack((codes, np.full(len(codes), stage))).astype(float)
+        """The (code, stage) columns of the robot logs."""
+        self._code_pair[:, 0] = codes
+        self._code_pair[:, 1] = stage
         return self._code_pair
 
     def _codes(self, stage) -> np.ndarray:
@@ -414,7 +525,7 @@ class Runner:
             lost_links=[r + 1 for r in fleet.lost_links()],
         )
 
-    def _result(self, sample, out, sim_time, wall_time, stopped) -> RunResult:
+    def _result(self, sample, out, sim_time, wall_time, reason: str) -> RunResult:
         form_err = vc_err = float("nan")
         if out is not None and sample is not None:
             msg = out.next
@@ -435,8 +546,15 @@ class Runner:
             wall_time,
             form_err,
             vc_err,
-            stopped,
+            stopped_early=bool(reason),
+            stop_reason=reason,
         )
+
+
+def _replace_arena(world: WorldConfig, arena: tuple[float, float]) -> WorldConfig:
+    import dataclasses
+
+    return dataclasses.replace(world, arena=arena)
 
 
 def true_slots(target: np.ndarray, estimate: np.ndarray, vc: np.ndarray) -> np.ndarray:

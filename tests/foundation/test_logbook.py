@@ -77,32 +77,11 @@ def test_a_killed_realtime_run_leaves_whole_lines(tmp_path):
         assert log is not None, "the run never created its logs"
         growth = [t for (t, s), (_, s0) in zip(sizes[1:], sizes, strict=False) if s != s0]
         assert len(growth) >= 3 and max(np.diff(growth)) < 1.5
-        workers = _children(proc.pid)
-        assert workers, "the run formats its logs in a child process"
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
-    # The orphaned log worker writes what it was sent, then exits by itself.
-    deadline = time.monotonic() + 10
-    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert not any(_alive(pid) for pid in workers)
     for path in log.parent.glob("*.txt"):
         raw = path.read_bytes()
         assert raw.endswith(b"\n")
         data = np.loadtxt(path, comments="%", ndmin=2)
         assert data.shape[0] >= 10 and np.isfinite(data[:, 0]).all()
-
-
-def _children(pid: int) -> list[int]:
-    path = f"/proc/{pid}/task/{pid}/children"
-    with open(path) as f:
-        return [int(c) for c in f.read().split()]
-
-
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(") ")[-1][0] != "Z"  # a zombie has exited
-    except FileNotFoundError:
-        return False

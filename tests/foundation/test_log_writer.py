@@ -1,0 +1,132 @@
+"""The log writers: whole lines only, at any team size, whatever the disk does.
+
+Rows are written by the run's own thread, each flush opening and closing its file, so a run
+needs no descriptor per robot; a write that fails is cut back to the last whole line.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.logbook.team import read_team
+from gcs.logbook.writer import LogWriteError, LogWriter, TeamLogWriter
+
+GCS = [sys.executable, "-m", "gcs"]
+
+
+def _limit(kind: int, value: int):
+    return lambda: resource.setrlimit(kind, (value, value))
+
+
+def test_team_writer_rows_reach_their_files_in_order(tmp_path):
+    team = TeamLogWriter([tmp_path / f"r{i}.txt" for i in range(3)], ["a", "b"], ["x"])
+    blocks = np.arange(60.0).reshape(10, 3, 2)
+    blocks[4, 1, 0] = np.nan
+    for block in blocks:
+        team.write_block(block)
+    team.close()
+    for i in range(3):
+        data = np.loadtxt(tmp_path / f"r{i}.txt", comments="%")
+        np.testing.assert_array_equal(data, blocks[:, i], strict=False)
+    assert "NaN" in (tmp_path / "r1.txt").read_text()
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
+def test_a_file_size_limit_leaves_whole_lines(tmp_path):
+    """Writes past RLIMIT_FSIZE fail part-way: the file is cut back to its last whole line
+    and the error names the file."""
+    script = (
+        "import numpy as np, sys\n"
+        "from gcs.logbook.writer import LogWriter, LogWriteError\n"
+        f"log = LogWriter({str(tmp_path / 'a.txt')!r}, ['t', 'x'], buffer_rows=7)\n"
+        "try:\n"
+        "    for k in range(100000):\n"
+        "        log.write_row([k * 0.1, np.pi * k])\n"
+        "except LogWriteError as exc:\n"
+        "    print(exc)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script],
+        preexec_fn=_limit(resource.RLIMIT_FSIZE, 20_000),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert "a.txt: cannot write the log (File too large)" in out.stdout, out.stderr
+    raw = (tmp_path / "a.txt").read_bytes()
+    assert raw.endswith(b"\n") and len(raw) <= 20_000
+    data = np.loadtxt(tmp_path / "a.txt", comments="%")
+    np.testing.assert_allclose(data[:, 1], np.pi * np.arange(len(data)), rtol=1e-8)
+
+
+def test_a_failed_write_raises_once_and_the_writer_goes_on(tmp_path):
+    log = LogWriter(tmp_path / "a.txt", ["t"], flush_interval=0.0)
+    log.write_row([1.0])
+    (tmp_path / "a.txt").unlink()
+    (tmp_path / "a.txt").mkdir()  # the path is now a folder: opening it fails
+    with pytest.raises(LogWriteError, match="a.txt: cannot open the log"):
+        log.write_row([2.0])
+
+
+def _fsize_run(tmp_path: Path, limit: int, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*GCS, "run", *args, "--logs", str(tmp_path)],
+        preexec_fn=_limit(resource.RLIMIT_FSIZE, limit),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
+def test_a_run_that_cannot_write_stops_and_says_why(tmp_path):
+    out = _fsize_run(tmp_path, 200_000, "chapter2")
+    (run,) = tmp_path.iterdir()
+    reason = [line for line in out.stdout.splitlines() if "cannot write the log" in line]
+    assert len(reason) == 1 and "File too large" in reason[0], out.stdout + out.stderr
+    meta = json.loads((run / "metadata.json").read_text())
+    assert meta["stopped_early"] is True and "cannot write" in meta["stop_reason"]
+    assert 0 < meta["actual_duration_s"] < 90
+    for path in run.glob("*.txt"):
+        assert path.read_bytes().endswith(b"\n")
+        assert len(np.loadtxt(path, comments="%", ndmin=2)) >= 600  # the flushes before
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_NOFILE is POSIX")
+@pytest.mark.parametrize("log_format", ["text", "team"])
+def test_a_large_team_runs_to_the_end_under_ulimit_n_1024(tmp_path, log_format):
+    """1100 robots (today's main dies in its log worker's select() past 1023 descriptors)."""
+    edf = tmp_path / "ring.edf"
+    subprocess.run(
+        [*GCS, "edf", "generate", "--robots", "1100", "--topology", "ring", "--out", str(edf)],
+        check=True,
+        capture_output=True,
+    )
+    logs = tmp_path / "logs"
+    out = subprocess.run(
+        [*GCS, "run", str(edf), "--duration", "1", "--logs", str(logs), "--log-format", log_format],
+        preexec_fn=_limit(resource.RLIMIT_NOFILE, 1024),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    (run,) = logs.iterdir()
+    if log_format == "text":
+        files = sorted(run.glob("robot*.txt"))
+        assert len(files) == 1100
+        for path in files[::97]:
+            data = np.loadtxt(path, comments="%")
+            assert data.shape[0] == 10 and np.isfinite(data[:, 1]).all()
+    else:
+        team = read_team(run / "team.npy")
+        assert team["x"].shape == (10, 1100)
+        np.testing.assert_array_equal(team["robot"][0], np.arange(1, 1101))
+        assert np.isfinite(team["x"]).all()
