@@ -44,3 +44,39 @@ def test_empty_and_invalid():
     assert circle_placement(0).shape == (0, 3)
     with pytest.raises(ValueError):
         circle_placement(-1)
+
+
+def _no_overlap(poses: np.ndarray) -> None:
+    """No robot body of the world at these poses touches another (pymunk's own query)."""
+    from sim.world import World, WorldConfig
+
+    world = World(WorldConfig(arena=None))
+    for pose in poses:
+        world.add_robot(pose)
+    for shape in world.space.shapes:
+        assert not [hit for hit in world.space.shape_query(shape) if hit.shape is not shape]
+
+
+@pytest.mark.parametrize("n", [4, 20, 24, 100, 1000])
+def test_team_placement_never_overlaps_bodies(n):
+    from sim.placement import ROBOT_SPACING, team_placement
+
+    poses = team_placement(n)
+    gaps = np.hypot(*(poses[:, :2] - np.roll(poses[:, :2], 1, axis=0)).T)
+    assert gaps.min() >= ROBOT_SPACING - 1e-9
+    if n <= 100:
+        _no_overlap(poses)
+    if n == 4:  # the thesis's circle where it fits
+        np.testing.assert_array_equal(poses, circle_placement(4))
+
+
+def test_a_run_of_24_robots_starts_with_no_bodies_overlapping(tmp_path):
+    from gcs.experiment.edf import parse_edf
+    from gcs.experiment.topology import sparse_text
+    from gcs.logbook import read_log
+    from gcs.runner import RunConfig, run_experiment
+
+    exp = parse_edf(sparse_text(24, "ring"), "ring24.edf")
+    result = run_experiment(RunConfig(exp, duration=0.1, logs_dir=tmp_path, log_format="text"))
+    logs = [read_log(result.run_dir / f"robot{i}.txt") for i in range(1, 25)]
+    _no_overlap(np.array([[log[c][0] for c in ("true_x", "true_y", "true_theta")] for log in logs]))
