@@ -65,6 +65,14 @@ ROBOT_SKIN = 0.010
 #: Stall threshold: a wheel commanded faster than this (m/s) that moves at less than half of
 #: its commanded speed is stalled.
 STALL_MIN_SPEED = 0.01
+#: Teams of at least this many robots find contacts with a spatial hash, smaller ones with
+#: pymunk's default bounding-box tree (which small runs, such as the examples, were made with:
+#: the two order contacts differently, so contact-heavy runs differ).
+HASH_FROM = 100
+#: Cell size (m) of the spatial hash that finds touching shapes: about a body's diameter.
+HASH_CELL = 0.5
+#: Hash cells per robot (Chipmunk's guide: about ten times the number of objects).
+HASH_CELLS_PER_BODY = 10
 #: (v m/s, ω rad/s) a blocked drive keeps pushing with.
 STALL_PUSH = np.array([0.05, 0.2])
 
@@ -128,6 +136,7 @@ class World:
         self._read_buf = pb.Buffer()
         self._write_buf = pb.Buffer()
         self._S: np.ndarray | None = None  # see _state
+        self._new: list[tuple] = []  # robots added since the last _sync
 
     # -- construction ---------------------------------------------------------------------
     def _add_walls(self, width: float, height: float) -> None:
@@ -178,33 +187,50 @@ class World:
         self._models.append(model)
         self._filters.append(filt)
 
-        def row(a: np.ndarray, values) -> np.ndarray:
-            return np.vstack([a, np.asarray(values, dtype=a.dtype).reshape(1, -1)])
-
-        self._setpoint = row(self._setpoint, (0.0, 0.0))
-        self._cur = row(self._cur, (0.0, 0.0))
-        self._maxes = row(self._maxes, (model.max_speed, model.max_rot_speed))
-        self._acc = row(self._acc, (model.accel, model.rot_accel))
-        self._dec = row(self._dec, (model.decel, model.rot_decel))
-        self._vel = row(self._vel, (0.0, 0.0))
-        self._odo = row(self._odo, (x, y, th))
-        self._off = row(self._off, (0.0, 0.0, 0.0))
-        self._last = (row(self._last[0], (0.0, 0.0)), row(self._last[1], (0.0, 0.0)), None)
         bias = (
             self._rng.normal(0.0, self.config.odometry_noise, 2)
             if self.config.odometry_noise > 0
             else (0.0, 0.0)
         )
-        self._odo_bias = row(self._odo_bias, bias)
-        self._track = np.append(self._track, model.track)
-        self._K = row(self._K, (model.mass / self._dt, model.mass / self._dt, moment / self._dt))
+        self._new.append((x, y, th, model, moment, *bias))
+        self._S = None
+        return index
+
+    def _sync(self) -> None:
+        """Give the robots added since the last call their rows of the per-robot arrays, in
+        one go (a row at a time would make adding N robots cost N²)."""
+        if not self._new:
+            return
+        new, self._new = self._new, []
+        x, y, th, models, moments, bx, by = zip(*new, strict=True)
+        zero2 = np.zeros((len(new), 2))
+
+        def grow(a: np.ndarray, rows) -> np.ndarray:
+            return np.concatenate((a, np.asarray(rows, dtype=float).reshape(len(new), -1)))
+
+        self._setpoint = grow(self._setpoint, zero2)
+        self._cur = grow(self._cur, zero2)
+        self._maxes = grow(self._maxes, [(m.max_speed, m.max_rot_speed) for m in models])
+        self._acc = grow(self._acc, [(m.accel, m.rot_accel) for m in models])
+        self._dec = grow(self._dec, [(m.decel, m.rot_decel) for m in models])
+        self._vel = grow(self._vel, zero2)
+        self._odo = grow(self._odo, np.column_stack((x, y, th)))
+        self._off = grow(self._off, np.zeros((len(new), 3)))
+        self._last = (grow(self._last[0], zero2), grow(self._last[1], zero2), None)
+        self._odo_bias = grow(self._odo_bias, np.column_stack((bx, by)))
+        self._track = grow(self._track[:, None], [m.track for m in models])[:, 0]
+        mass = np.array([m.mass for m in models]) / self._dt
+        self._K = grow(self._K, np.column_stack((mass, mass, np.array(moments) / self._dt)))
         ids = self._body_ids()  # the robots first, then pymunk's own static body
-        if ids[: index + 1] != [b.id for b in self._bodies]:
+        if ids[: len(self._bodies)] != [b.id for b in self._bodies]:
             raise RuntimeError("pymunk body iteration order differs from robot order")
         self._force = np.zeros((len(ids), 3))  # the rows of other bodies stay 0
         self._write_buf.set_float_buf(self._force)
-        self._S = None
-        return index
+        if len(self._bodies) >= HASH_FROM:
+            # Bodies of one size: a spatial hash of cells about one body across finds the
+            # pairs that may touch in time linear in N (at 10 000 robots a quarter of the
+            # bounding-box tree's time).
+            self._space.use_spatial_hash(HASH_CELL, HASH_CELLS_PER_BODY * len(self._bodies))
 
     def _body_ids(self) -> list[int]:
         """Ids of the space's bodies in the order pymunk.batch reads and writes them."""
@@ -236,15 +262,18 @@ class World:
     # -- commands -------------------------------------------------------------------------
     def command(self, index: int, v: float, omega: float) -> None:
         """Velocity setpoint (m/s, rad/s); the drive ramps to it within the robot's limits."""
+        self._sync()
         self._setpoint[index, 0] = v
         self._setpoint[index, 1] = omega
 
     def command_all(self, v: np.ndarray, omega: np.ndarray) -> None:
+        self._sync()
         self._setpoint[:, 0] = v
         self._setpoint[:, 1] = omega
 
     def stop(self, index: int, emergency: bool = False) -> None:
         """STOP: setpoint 0, normal deceleration.  ESTOP (``emergency``): stop at once."""
+        self._sync()
         self._setpoint[index] = 0.0
         if emergency:
             self._cur[index] = 0.0
@@ -266,6 +295,7 @@ class World:
     ) -> None:
         """Per-robot limits (ARCOS SETV/SETRV/SETA/SETRA).  Values must be >= 0; each is
         clamped to the model's value, which is the absolute maximum.  ``None`` = unchanged."""
+        self._sync()
         m = self._models[index]
         for value, arr, col, top, what in (
             (max_speed, self._maxes, 0, m.max_speed, "max_speed"),
@@ -286,6 +316,7 @@ class World:
 
     def limits(self, index: int) -> dict[str, float]:
         """The robot's current limits."""
+        self._sync()
         return {
             "max_speed": float(self._maxes[index, 0]),
             "max_rot_speed": float(self._maxes[index, 1]),
@@ -297,6 +328,7 @@ class World:
 
     def set_pose(self, index: int, pose: Sequence[float]) -> None:
         """Teleport the TRUE pose (SIM_SET_POSE); odometry is unchanged."""
+        self._sync()
         x, y, th = (float(p) for p in pose)
         odo = self.odometry()[index] if self._noise_free else None
         body = self._bodies[index]
@@ -312,6 +344,7 @@ class World:
 
     def set_odometry(self, index: int, pose: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         """Reset the dead-reckoned pose (SETO, or SETO with a pose)."""
+        self._sync()
         pose = [float(p) for p in pose]
         self._odo[index] = pose
         if self._noise_free:
@@ -332,6 +365,7 @@ class World:
     def _state(self) -> np.ndarray:
         """The last `_read`, kept until something moves the bodies (a step, `set_pose`,
         `stop`, adding a robot)."""
+        self._sync()
         if self._S is None:
             self._S = self._read()
         return self._S
@@ -359,6 +393,7 @@ class World:
 
     def step(self, duration: float) -> None:
         """Advance by ``round(duration/dt)`` physics steps."""
+        self._sync()
         m = int(round(duration / self._dt))
         if m <= 0:
             return
@@ -441,6 +476,7 @@ class World:
     # -- queries --------------------------------------------------------------------------
     def true_poses(self) -> np.ndarray:
         """(N, 3) true x, y, theta (theta continuous, not wrapped)."""
+        self._sync()
         n = len(self._bodies)
         if n == 0:
             return np.zeros((0, 3))
@@ -448,14 +484,17 @@ class World:
 
     def velocities(self) -> np.ndarray:
         """(N, 2) measured v, ω over the last physics step (≈0 when blocked)."""
+        self._sync()
         return self._vel.copy()
 
     def setpoints(self) -> np.ndarray:
         """(N, 2) commanded v, ω (before limits)."""
+        self._sync()
         return self._setpoint.copy()
 
     def drive(self) -> np.ndarray:
         """(N, 2) the drive's current v, ω (after the ramp and limits, before contacts)."""
+        self._sync()
         return self._cur.copy()
 
     def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -467,6 +506,7 @@ class World:
 
     def odometry(self) -> np.ndarray:
         """(N, 3) dead-reckoned x, y, theta."""
+        self._sync()
         return self._odometry_from(self.true_poses() if self._noise_free else None)
 
     def _odometry_from(self, t: np.ndarray | None) -> np.ndarray:
@@ -485,12 +525,14 @@ class World:
 
     def wheel_speeds(self) -> np.ndarray:
         """(N, 2) measured left, right wheel speeds (m/s), track ``model.track``."""
+        self._sync()
         half = self._track * 0.5
         v, w = self._vel[:, 0], self._vel[:, 1]
         return np.stack((v - w * half, v + w * half), 1)
 
     def stalled(self) -> np.ndarray:
         """(N, 2) bool left/right stall over the last physics step."""
+        self._sync()
         vel, applied, stall = self._last
         if stall is None:
             half = self._track * 0.5
@@ -505,6 +547,7 @@ class World:
 
     def sonar(self, index: int) -> np.ndarray:
         """(8,) sonar ranges (m) of robot ``index``."""
+        self._sync()
         body = self._bodies[index]
         pose = (body.position.x, body.position.y, body.angle)
         return cast_sonar(self._space, pose, self._models[index], self._filters[index])
