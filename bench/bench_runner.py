@@ -117,23 +117,31 @@ def main() -> None:
     base4 = None
     if args.base is not None:
         base_py = str(args.base / ".venv" / "bin" / "python")
-        runs = [(measure(base_py, args.base, 4, args.duration4), measure(me, here, 4, args.duration4))
-                for _ in range(args.repeat)]  # interleaved: the same load on both
+        runs = [
+            (measure(base_py, args.base, 4, args.duration4), measure(me, here, 4, args.duration4))
+            for _ in range(args.repeat)
+        ]  # interleaved: the same load on both
         base4 = min(r[0]["loop"] for r in runs), min(r[1]["loop"] for r in runs)
-        print(f"N = 4, {args.duration4:g} s, best of {args.repeat} interleaved: base "
-              f"{args.duration4 / base4[0]:.0f}x real time, this {args.duration4 / base4[1]:.0f}x"
-              f" (this / base speed = {base4[0] / base4[1]:.2f})")
+        print(
+            f"N = 4, {args.duration4:g} s, best of {args.repeat} interleaved: base "
+            f"{args.duration4 / base4[0]:.0f}x real time, this {args.duration4 / base4[1]:.0f}x"
+            f" (this / base speed = {base4[0] / base4[1]:.2f})"
+        )
     small = measure(me, here, 4, 1.0)["rss_mb"]
-    print(f"{'N':>6} {'sim s/wall s':>12} {'sim s/CPU s':>11} {'µs/robot-tick':>14} "
-          f"{'setup s':>8} {'peak MB':>8} {'kB/robot':>9}")
+    print(
+        f"{'N':>6} {'sim s/wall s':>12} {'sim s/CPU s':>11} {'µs/robot-tick':>14} "
+        f"{'setup s':>8} {'peak MB':>8} {'kB/robot':>9}"
+    )
     for n in args.sizes:
         duration = args.duration4 if n == 4 else args.duration
         repeat = args.repeat if n <= 1000 else 1
         best = min((measure(me, here, n, duration) for _ in range(repeat)), key=lambda r: r["loop"])
         per = best["loop"] / best["ticks"] / n * 1e6
         kb = (best["rss_mb"] - small) * 1024 / (n - 4) if n > 4 else math.nan
-        print(f"{n:6d} {best['sim'] / best['loop']:12.2f} {best['sim'] / best['cpu']:11.2f} "
-              f"{per:14.2f} {best['setup']:8.2f} {best['rss_mb']:8.0f} {kb:9.1f}")
+        print(
+            f"{n:6d} {best['sim'] / best['loop']:12.2f} {best['sim'] / best['cpu']:11.2f} "
+            f"{per:14.2f} {best['setup']:8.2f} {best['rss_mb']:8.0f} {kb:9.1f}"
+        )
         if args.breakdown:
             stages = measure(me, here, n, min(duration, 5.0), breakdown=True)["stages"]
             print("       µs per tick: " + "  ".join(f"{k} {v:.0f}" for k, v in stages.items()))

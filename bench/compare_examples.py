@@ -61,8 +61,10 @@ def main() -> None:
                     d = d[~(np.isnan(ca[c]) & np.isnan(cb[c]))]
                     if d.size and np.nanmax(d) > worst[0]:
                         worst = (float(np.nanmax(d)), path.name, c)
-            print(f"{name:20s} max |diff| {worst[0]:.3g} ({worst[1]} {worst[2]})  "
-                  f"columns on one side only: {sorted(only)}")
+            print(
+                f"{name:20s} max |diff| {worst[0]:.3g} ({worst[1]} {worst[2]})  "
+                f"columns on one side only: {sorted(only)}"
+            )
 
 
 if __name__ == "__main__":

@@ -76,6 +76,7 @@ HASH_CELLS_PER_BODY = 10
 #: (v m/s, ω rad/s) a blocked drive keeps pushing with.
 STALL_PUSH = np.array([0.05, 0.2])
 
+
 @dataclass
 class WorldConfig:
     arena: tuple[float, float] | None = (5.0, 5.0)  # width, height (m), centred; None = no walls
@@ -87,7 +88,6 @@ class WorldConfig:
 
 
 _ROBOT_CATEGORY = 0b10
-
 
 
 class World:

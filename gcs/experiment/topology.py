@@ -47,7 +47,9 @@ def team_size(tokens: Sequence[str]) -> int | None:
     try:
         n = int(tokens[1])
     except ValueError:
-        raise TopologyError(f"expected 'ROBOTS N' with a whole number N, found {tokens[1]!r}")
+        raise TopologyError(
+            f"expected 'ROBOTS N' with a whole number N, found {tokens[1]!r}"
+        ) from None
     if not 1 <= n <= MAX_ROBOTS:
         raise TopologyError(f"expected 1 <= N <= {MAX_ROBOTS} robots, found {n}")
     return n
@@ -130,12 +132,10 @@ def edges(lines: Sequence[tuple[int, Sequence[str]]], n: int) -> sp.csr_array:
     dst: list[int] = []
     for number, tokens in lines:
         if len(tokens) % 2:
-            raise TopologyError(
-                f"expected pairs 'i j', found {len(tokens)} numbers", number
-            )
+            raise TopologyError(f"expected pairs 'i j', found {len(tokens)} numbers", number)
         robots = [_robot(token, n, number) for token in tokens]
         if any(a == b for a, b in zip(robots[0::2], robots[1::2], strict=True)):
-            raise TopologyError(f"a robot does not receive from itself", number)
+            raise TopologyError("a robot does not receive from itself", number)
         src += robots[0::2]
         dst += robots[1::2]
     return _pairs_matrix(np.array(src, dtype=int), np.array(dst, dtype=int), n)
@@ -155,7 +155,7 @@ def _robot(token: str, n: int, line: int) -> int:
 def leaders(tokens: Sequence[str], n: int, line: int, code: Callable[[str], int]) -> np.ndarray:
     """Codes of an ``LA# rule`` line: "C [I=C | I-J=C ...]"; `code` checks one code."""
     if not tokens:
-        raise TopologyError(f"expected a default code", line)
+        raise TopologyError("expected a default code", line)
     out = np.full(n, code(tokens[0]), dtype=int)
     for token in tokens[1:]:
         where, sep, value = token.partition("=")

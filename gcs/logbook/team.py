@@ -31,8 +31,11 @@ _MAGIC = b"\x93NUMPY\x01\x00"
 def _header(dtype: np.dtype, ticks: int, robots: int, length: int) -> bytes:
     """numpy format 1.0 header for (ticks, robots) records, padded to `length` bytes."""
     text = repr(
-        {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
-         "shape": (ticks, robots)}
+        {
+            "descr": np.lib.format.dtype_to_descr(dtype),
+            "fortran_order": False,
+            "shape": (ticks, robots),
+        }
     )
     body_len = length - len(_MAGIC) - 2
     body = text.ljust(body_len - 1) + "\n"

@@ -13,6 +13,7 @@ as `LogWriteError`: every file on disk always ends in a whole line.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Sequence
@@ -60,10 +61,8 @@ def append_whole(path: Path, data: bytes, size: int) -> int:
         while view:
             view = view[os.write(fd, view) :]
     except OSError as exc:
-        try:
+        with contextlib.suppress(OSError):
             os.ftruncate(fd, size)
-        except OSError:
-            pass
         raise LogWriteError(f"{path}: cannot write the log ({exc.strerror})") from None
     finally:
         os.close(fd)
