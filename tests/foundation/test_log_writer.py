@@ -130,3 +130,21 @@ def test_a_large_team_runs_to_the_end_under_ulimit_n_1024(tmp_path, log_format):
         assert team["x"].shape == (10, 1100)
         np.testing.assert_array_equal(team["robot"][0], np.arange(1, 1101))
         assert np.isfinite(team["x"]).all()
+
+
+def test_team_file_loads_by_name_and_survives_a_cut(tmp_path):
+    from gcs.logbook.team import TeamFileWriter
+
+    path = tmp_path / "team.npy"
+    team = TeamFileWriter(path, ["t", "x"], [3, 5], buffer_ticks=4)
+    for k in range(10):
+        team.write_block(np.array([[k * 0.1, k], [k * 0.1, -k]]))
+    team.close()
+    cols = read_team(path)
+    assert cols["x"].shape == (10, 2)
+    np.testing.assert_array_equal(cols["x"][:, 1], -np.arange(10))
+    np.testing.assert_array_equal(cols["robot"], np.tile([3.0, 5.0], (10, 1)))
+    assert np.load(path, mmap_mode="r")["t"][9, 0] == 0.9
+    with open(path, "ab") as f:  # killed between appending a tick and counting it
+        f.write(b"\x00" * 40)
+    assert read_team(path)["x"].shape == (10, 2)
