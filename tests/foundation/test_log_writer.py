@@ -103,12 +103,10 @@ def test_a_run_that_cannot_write_stops_and_says_why(tmp_path):
 @pytest.mark.parametrize("log_format", ["text", "team"])
 def test_a_large_team_runs_to_the_end_under_ulimit_n_1024(tmp_path, log_format):
     """1100 robots (today's main dies in its log worker's select() past 1023 descriptors)."""
+    from gcs.experiment.topology import sparse_text
+
     edf = tmp_path / "ring.edf"
-    subprocess.run(
-        [*GCS, "edf", "generate", "--robots", "1100", "--topology", "ring", "--out", str(edf)],
-        check=True,
-        capture_output=True,
-    )
+    edf.write_text(sparse_text(1100, "ring"))
     logs = tmp_path / "logs"
     out = subprocess.run(
         [*GCS, "run", str(edf), "--duration", "1", "--logs", str(logs), "--log-format", log_format],
