@@ -38,6 +38,7 @@ from gcs.experiment.edf import Experiment, Stage
 from gcs.runner import RunConfig, Runner
 
 n, duration, logs, breakdown = int(sys.argv[1]), float(sys.argv[2]), Path(sys.argv[3]), sys.argv[4]
+log_format = {"log_format": sys.argv[5]} if sys.argv[5] != "auto" else {}
 try:
     from gcs.experiment.topology import ring
     matrix = ring(n)
@@ -50,7 +51,7 @@ codes[0] = 3
 exp = Experiment(f"ring{n}", [Stage(matrix, codes, (0, 0, 0, 0), (0.0,) * 6)])
 radius = max(1.0, 0.5 / (2 * math.sin(math.pi / n)))
 config = RunConfig(exp, path="circle", duration=duration, logs_dir=logs,
-                   gains=Gains(formation_radius=radius), placement_radius=radius)
+                   gains=Gains(formation_radius=radius), placement_radius=radius, **log_format)
 totals = {}
 if breakdown == "1":
     from gcs.experiment.planner import Planner
@@ -91,10 +92,12 @@ print(json.dumps({"n": n, "loop": result.wall_time, "setup": whole - result.wall
 """
 
 
-def measure(python: str, root: Path, n: int, duration: float, breakdown: bool = False) -> dict:
-    with tempfile.TemporaryDirectory() as logs:
+def measure(
+    python: str, root: Path, n: int, duration: float, breakdown: bool = False, logs: str = "auto"
+) -> dict:
+    with tempfile.TemporaryDirectory() as folder:
         out = subprocess.run(
-            [python, "-c", CHILD, str(n), str(duration), logs, "1" if breakdown else "0"],
+            [python, "-c", CHILD, str(n), str(duration), folder, "1" if breakdown else "0", logs],
             cwd=root,
             capture_output=True,
             text=True,
@@ -111,6 +114,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="best of (N <= 1000)")
     parser.add_argument("--base", type=Path, help="another checkout with its own .venv")
     parser.add_argument("--breakdown", action="store_true", help="µs per tick of each stage")
+    parser.add_argument(
+        "--log-format", default="auto", choices=("auto", "text", "team"), help="robot logs"
+    )
     args = parser.parse_args()
     here = Path(__file__).resolve().parent.parent
     me = sys.executable
@@ -135,7 +141,8 @@ def main() -> None:
     for n in args.sizes:
         duration = args.duration4 if n == 4 else args.duration
         repeat = args.repeat if n <= 1000 else 1
-        best = min((measure(me, here, n, duration) for _ in range(repeat)), key=lambda r: r["loop"])
+        runs = [measure(me, here, n, duration, logs=args.log_format) for _ in range(repeat)]
+        best = min(runs, key=lambda r: r["loop"])
         per = best["loop"] / best["ticks"] / n * 1e6
         kb = (best["rss_mb"] - small) * 1024 / (n - 4) if n > 4 else math.nan
         print(
