@@ -3,6 +3,11 @@
 The runner is synchronous (a 100 ms wall-clock tick in its own thread); the ARCOS client is
 asyncio. Each link runs its client on a private event loop in a daemon thread and exposes the
 runner's blocking/non-blocking calls on top of it.
+
+A link is healthy while SIPs arrive: it is lost at the end of the stream or after
+`link_timeout` s without a SIP, and from then on `pose()` and `velocity()` are NaN (never the
+last pose as if fresh) until the link has reconnected, which it tries every second. Each loss and
+each regain is one log line; nothing of asyncio's machinery reaches the operator.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import time
 
 from drivers.arcos.client import ArcosClient
 from drivers.arcos.codec import ArcosError
+from drivers.urls import parse_robot_link_url
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +40,7 @@ class ArcosRobotLink:
         reconnect: bool = True,
         simulator: bool | None = None,
     ) -> None:
+        parse_robot_link_url(url)  # ValueError with one line for a malformed URL
         self.url = url
         self.open_timeout = open_timeout
         self.link_timeout = link_timeout
@@ -66,13 +73,11 @@ class ArcosRobotLink:
         self._loop = loop
 
     def _run(self, coro, timeout: float):
+        """Run `coro` on the link's loop; its timeout (and cancellation) happen in the loop, so
+        nothing is left half-cancelled when this returns."""
         assert self._loop is not None
-        fut = asyncio.run_coroutine_threadsafe(coro, self._loop)
-        try:
-            return fut.result(timeout)
-        except TimeoutError:
-            fut.cancel()
-            raise
+        fut = asyncio.run_coroutine_threadsafe(asyncio.wait_for(coro, timeout), self._loop)
+        return fut.result(timeout + 5.0)
 
     # ------------------------------------------------------------------ RobotLink
 
@@ -97,20 +102,26 @@ class ArcosRobotLink:
             )
         await client.enable(True)
         if initial_pose is not None:
-            pose = tuple(float(v) for v in initial_pose)
-            if self.simulator:
-                # SIM_SET_POSE carries whole mm and degrees: use exactly what it sets
-                pose = (
-                    round(pose[0] * 1000) / 1000,
-                    round(pose[1] * 1000) / 1000,
-                    math.radians(round(math.degrees(pose[2]))),
-                )
-                client.sim_set_pose(*pose)
-            await client.set_odometry(pose)
+            await self._place(client, initial_pose)
         else:
             await client.wait_sip(1.0)
 
+    async def _place(self, client: ArcosClient, pose) -> None:
+        """On a simulator put the robot at `pose` (SIM_SET_POSE); then SETO with `pose` as the
+        origin, so that odometry reads `pose` there."""
+        pose = tuple(float(v) for v in pose)
+        if self.simulator:
+            # SIM_SET_POSE carries whole mm and degrees: use exactly what it sets
+            pose = (
+                round(pose[0] * 1000) / 1000,
+                round(pose[1] * 1000) / 1000,
+                math.radians(round(math.degrees(pose[2]))),
+            )
+            client.sim_set_pose(*pose)
+        await client.set_odometry(pose)
+
     def _on_lost(self, reason: str) -> None:
+        self._command = (0.0, 0.0)  # never resume an old command by itself after a reconnect
         if self._closed or not self.reconnect or self._loop is None:
             return
         if self._reconnect_task is None or self._reconnect_task.done():
@@ -122,12 +133,15 @@ class ArcosRobotLink:
             client = self.client
             if client is None or self._closed:
                 return
+            last = client.pose
             try:
                 await client.reconnect()
                 await client.enable(True)
+                if self.simulator:  # a restarted simulator has the robot at its start: put
+                    await self._place(client, last)  # it back where the run last saw it
                 v, w = self._command
                 client.set_velocity(v, w)
-                log.info("%s: reconnected", self.url)
+                log.warning("%s: link regained", self.url)
                 return
             except (ArcosError, OSError) as exc:
                 log.debug("%s: reconnect failed: %s", self.url, exc)
@@ -149,12 +163,14 @@ class ArcosRobotLink:
             client.set_velocity(v, omega)
 
     def pose(self) -> tuple[float, float, float]:
-        if self.client is None:
+        """Latest odometry (m, m, rad); NaN while the link is not healthy."""
+        if not self.healthy():
             return (math.nan, math.nan, math.nan)
         return self.client.pose
 
     def velocity(self) -> tuple[float, float]:
-        if self.client is None:
+        """Latest measured (v m/s, ω rad/s); NaN while the link is not healthy."""
+        if not self.healthy():
             return (math.nan, math.nan)
         return self.client.velocity
 
@@ -170,8 +186,7 @@ class ArcosRobotLink:
         if self._loop is None:
             return
         try:
-            if self.client is not None:
-                self._run(self._close(), 3.0)
+            self._run(self._close(), 3.0)
         except (TimeoutError, ArcosError, OSError) as exc:
             log.warning("%s: close: %s", self.url, exc)
         finally:
@@ -184,8 +199,12 @@ class ArcosRobotLink:
             self._loop = None
 
     async def _close(self) -> None:
-        if self._reconnect_task is not None:
-            self._reconnect_task.cancel()
+        """End a reconnect in progress (waiting for it: no task is destroyed pending), then
+        ENABLE 0 and CLOSE the session."""
+        task = self._reconnect_task
+        if task is not None:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
         if self.client is not None:
             await self.client.close()
 
