@@ -138,9 +138,12 @@ def _whole(token: str, src: str, line: int, what: str, lo: int, hi: int | None) 
 
 
 def _is_header(line: _Line) -> bool:
-    return len(line.tokens) == 1 and (
-        bool(_HEADER.match(line.tokens[0])) or line.tokens[0].upper() == SIM_HEADER
-    )
+    """A section header: alone on its line, or (the sparse form) a CM#/LA# with its rule."""
+    head = line.tokens[0]
+    if len(line.tokens) > 1:
+        match = _HEADER.match(head)
+        return bool(match) and match.group(1).upper() in ("CM", "LA")
+    return bool(_HEADER.match(head)) or head.upper() == SIM_HEADER
 
 
 def _sim_section(lines: list[_Line], start: int, source: str) -> tuple[SimSettings, int]:
