@@ -116,6 +116,13 @@ def register(subparsers) -> None:
         type=common.run_name,
         help="name of the run folder, up to 100 characters (default: the experiment's)",
     )
+    p.add_argument(
+        "--log-format",
+        choices=("auto", "text", "team"),
+        default="auto",
+        help="robot logs: text (one ASCII file per robot), team (one team.npy) or auto "
+        "(text up to 64 robots; default)",
+    )
     p.set_defaults(func=run)
 
 
@@ -161,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
         bus_loss=args.loss,
         bus_delay=args.delay,
         name=args.name,
+        log_format=args.log_format,
     )
     warnings = configuration_warnings(config)
     warnings += run_warnings(experiment, config.robots, path, arena, ghost)
