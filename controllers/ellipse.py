@@ -1,7 +1,7 @@
 """Exact equal-arc placement of formation slots on an ellipse (thesis §3.3.2, control-laws §6).
 
 The formation of codes 12-14 is described by four numbers: the semi-axes a (along the virtual
-centre's heading) and b, the number of positions on the ellipse poe, and shift, an arc
+centre's heading) and b (m), the number of positions on the ellipse poe, and shift, an arc
 distance (m) that slides the positions along the ellipse. With n robots:
 
 - m = min(poe, n) robots sit on the ellipse at equal arc-length spacing P/m, P the perimeter;
@@ -15,147 +15,116 @@ distance (m) that slides the positions along the ellipse. With n robots:
   on the major axis from the one point to the opposite vertex.
 
 Slots are numbered ellipse points first, in arc order from the start, then chord points chord
-by chord. Arc length is exact: with x = a cos t, y = b sin t,
+by chord. The thesis approximated the perimeter (Ramanujan) and bisected a Simpson integral to
+±1 cm; here arc length is exact. With x = a cos t, y = b sin t,
 
-    a >= b:  s(t) = a [E(m) - E(pi/2 - t | m)],  m = 1 - b²/a²
-    a <  b:  s(t) = b E(t | m'),                  m' = 1 - a²/b²
+    a >= b:  s(t) = a [E(m) − E(π/2 − t | m)],  m = 1 − b²/a²
+    a <  b:  s(t) = b E(t | m),                 m = 1 − a²/b²
 
-with scipy's `ellipeinc(phi, m)` / `ellipe(m)`, which take the PARAMETER m = k² (not the
-modulus k). Perimeter P = 4 max(a, b) E(m).
-
-Inverting s(t). A fresh placement runs every tick while a, b or shift ramp, and at 5-50 points
-its cost is per-call overhead, not the elliptic integrals, so the inversion is built to need ONE
-`ellipeinc` evaluation per target:
-
-1. Symmetry (here). Every target is reduced to the first quarter and to the standard problem
-   E(φ | m) = z E(m), φ in [0, π/2], z in [0, 1] (φ = π/2 − t for a >= b, φ = t for a < b),
-   and mapped back by t, π − t, π + t, 2π − t. With shift = 0 the targets are the exact
-   fractions (2k + o)/2m of the perimeter, reduced in integers, so mirror images share one
-   solve (2 solves at m = 5, 12 at m = 50) and the vertices (z = 0, 1) need none; with a
-   shift and even m the point t + π still shares the solve of t (m/2 solves).
-2. The quarter problem (`controllers.ellipse_quarter`, compiled by Cython when installed): a
-   start from closed-form Jacobi nodes, one exact evaluation and a fourth-order inverse-Taylor
-   step accepted by an a-priori bound, and a bracketed finish for flat ellipses.
-
-scipy's `ellipeinc` returns values off by 0.13-0.5 at single floats next to some Jacobi points
-(scipy gh-19498): the quarter solver keeps clear of them; `arc_length` calls it directly and
-inherits them.
+E(φ | m) the incomplete elliptic integral of the second kind in the PARAMETER m = k², computed
+from Carlson's symmetric forms (`scipy.special.elliprf`, `elliprd`) rather than `ellipeinc`,
+which is off by up to 0.5 at some single arguments (scipy gh-19498). P = 4 max(a, b) E(m).
+Positions solve s(t) = s* by Newton's method kept inside a bisection bracket, all targets at
+once: a few iterations to 1e-13 P, and b → 0 (where ds/dt vanishes at the vertices) still
+converges through the bisection.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
-from math import isfinite, pi
-
 import numpy as np
-from scipy.special import cython_special, ellipe, ellipeinc
-
-from controllers import ellipse_quarter
-
-# The scalar form of scipy's cephes ellipe (identical values): a scalar ufunc call costs
-# ~0.7 µs of dispatch, this ~0.1 µs.
-_ellipe = cython_special.ellipe
+from scipy.special import ellipe, elliprd, elliprf
 
 TWO_PI = 2.0 * np.pi
-HALF_PI = 0.5 * pi
+
+
+def _axes(a: float, b: float) -> tuple[float, float, bool]:
+    """(the larger semi-axis, the parameter m = 1 − (min/max)², whether a >= b)."""
+    a, b = abs(float(a)), abs(float(b))
+    big, small = max(a, b), min(a, b)
+    r = small / big
+    return big, 1.0 - r * r, a >= b
+
+
+def _ellipe_inc(phi: np.ndarray, m: float, complete: float) -> np.ndarray:
+    """E(φ | m) for any real φ (rad), 0 <= m <= 1, `complete` = E(m): Carlson's form on
+    φ reduced to [−π/2, π/2], plus 2E(m) per half turn (E(φ + π) = E(φ) + 2E(m))."""
+    turns = np.round(phi / np.pi)
+    phi = phi - turns * np.pi
+    s, c = np.sin(phi), np.cos(phi)
+    if m == 1.0:  # a segment: E(φ | 1) = sin φ on the reduced range
+        part = s
+    else:
+        x, y = c * c, 1.0 - m * s * s
+        part = s * elliprf(x, y, 1.0) - (m / 3.0) * s**3 * elliprd(x, y, 1.0)
+    return 2.0 * turns * complete + part
 
 
 def perimeter(a: float, b: float) -> float:
-    """Exact perimeter of the ellipse with semi-axes a, b >= 0."""
-    a, b = abs(float(a)), abs(float(b))
-    big, small = max(a, b), min(a, b)
-    if big == 0.0:
+    """Exact perimeter (m) of the ellipse with semi-axes a, b (m)."""
+    if max(abs(a), abs(b)) == 0.0:
         return 0.0
-    r = small / big
-    return 4.0 * big * _ellipe(1.0 - r * r)
+    big, m, _ = _axes(a, b)
+    return 4.0 * big * float(ellipe(m))
 
 
 def arc_length(t: np.ndarray, a: float, b: float) -> np.ndarray:
-    """Arc length from the +x vertex to parametric angle t (counter-clockwise), any real t."""
+    """Arc length (m) from the +x vertex to parametric angle t (rad), counter-clockwise,
+    for any real t."""
     t = np.asarray(t, dtype=float)
-    a, b = abs(float(a)), abs(float(b))
-    if max(a, b) == 0.0:
+    if max(abs(a), abs(b)) == 0.0:
         return np.zeros_like(t)
-    if a >= b:
-        r = b / a
-        m = 1.0 - r * r  # as `perimeter` and `ellipse_quarter.Quarter` round it
-        return a * (ellipe(m) - ellipeinc(np.pi / 2 - t, m))
-    r = a / b
-    m = 1.0 - r * r
-    return b * ellipeinc(t, m)
+    big, m, a_major = _axes(a, b)
+    complete = float(ellipe(m))
+    if a_major:
+        return big * (complete - _ellipe_inc(np.pi / 2 - t, m, complete))
+    return big * _ellipe_inc(t, m, complete)
 
 
-# --- arc targets <-> quarter problems ------------------------------------------------------
-@lru_cache(maxsize=256)
-def _symmetric_layout(
-    m: int, a_major: bool
-) -> tuple[tuple[float, ...], tuple[int, ...], tuple[int, ...]]:
-    """`ellipse_quarter.symmetric_layout`, cached: it depends on m alone, not on a or b, so a
-    placement for new a, b still solves every target."""
-    return ellipse_quarter.symmetric_layout(m, a_major)
-
-
-def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-14) -> np.ndarray:
-    """Parametric angles t in [0, 2π) with arc_length(t) = s mod P, to |Δs| <= tol·P.
-
-    Each s is reduced to the first quarter (see the module docstring), one reduced target
-    per element (about 1 µs each compiled: meant for formation sizes, not for large arrays)."""
-    a, b = abs(float(a)), abs(float(b))
+def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-13) -> np.ndarray:
+    """Parametric angles t in [0, 2π) (rad) with arc_length(t) = s mod P, to |Δs| <= tol·P."""
     s = np.asarray(s, dtype=float)
-    if not (isfinite(a) and isfinite(b)):
+    if not (np.isfinite(a) and np.isfinite(b)):
         return np.full_like(s, np.nan)
-    if max(a, b) == 0.0:
+    if max(abs(a), abs(b)) == 0.0:
         return np.zeros_like(s)
-    quarter = ellipse_quarter.Quarter(a, b)
-    p = 4.0 * quarter.big * quarter.eq  # the perimeter, from the quarter's E(m)
-    with np.errstate(invalid="ignore"):  # s = ±inf: NaN, as before
-        fractions = (np.mod(s, p).ravel() / p).tolist()
-    reduced = [quarter.reduce(f) for f in fractions]
-    phis = quarter.angles([z for _, z in reduced], tol)
-    t_quarter = [HALF_PI - phi for phi in phis] if quarter.a_major else phis
-    base = (0.0, pi, pi, TWO_PI)
-    sign = (1.0, -1.0, 1.0, -1.0)
-    t = np.array([base[q] + sign[q] * tq for (q, _), tq in zip(reduced, t_quarter, strict=True)])
-    t[t >= TWO_PI] = 0.0  # 2π − t for t below half a float
-    return t.reshape(s.shape)
+    a, b = abs(float(a)), abs(float(b))
+    p = perimeter(a, b)
+    with np.errstate(invalid="ignore"):  # s = ±inf: NaN
+        target = np.mod(s, p)
+    t = TWO_PI * target / p  # exact for a circle, close otherwise
+    lo, hi = np.zeros_like(t), np.full_like(t, TWO_PI)
+    for _ in range(100):
+        miss = arc_length(t, a, b) - target
+        done = ~(np.abs(miss) > tol * p)  # NaN targets are done too
+        if done.all():
+            break
+        lo = np.where(miss < 0, t, lo)
+        hi = np.where(miss > 0, t, hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = t - miss / np.hypot(a * np.sin(t), b * np.cos(t))
+        inside = (newton > lo) & (newton < hi)
+        t = np.where(done, t, np.where(inside, newton, 0.5 * (lo + hi)))
+    return np.where(t >= TWO_PI, 0.0, t)
 
 
 def ellipse_points(a: float, b: float, m: int, shift: float = 0.0) -> np.ndarray:
-    """The m positions on the ellipse (m, 2), following the thesis's start rules.
+    """The m positions (m, 2) in m on the ellipse, following the thesis's start rules.
 
-    Cached per (a, b, m, shift) (the parameters change rarely; a hit is a look-up and a copy);
-    `ellipse_points_uncached` computes them afresh."""
-    return _cached_points(float(a), float(b), int(m), float(shift)).copy()
-
-
-@lru_cache(maxsize=4096)
-def _cached_points(a: float, b: float, m: int, shift: float) -> np.ndarray:
-    out = ellipse_points_uncached(a, b, m, shift)
-    out.flags.writeable = False
-    return out
-
-
-def ellipse_points_uncached(a: float, b: float, m: int, shift: float = 0.0) -> np.ndarray:
-    """`ellipse_points` without the cache (only the shift = 0 layout of m is cached).
-
-    A non-finite a, b or shift gives NaN points (the previous code returned arbitrary finite
-    ones; dynamic formation only calls with a finite shape)."""
+    A non-finite a, b or shift gives NaN points; negative a or b mirror the formation."""
     m = int(m)
     if m <= 0:
         return np.zeros((0, 2))
     a, b, shift = float(a), float(b), float(shift)
-    if not (isfinite(a) and isfinite(b) and isfinite(shift)):
+    if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(shift)):
         return np.full((m, 2), np.nan)
-    if a == 0.0 and b == 0.0:
-        return np.zeros((m, 2))
-    quarter = ellipse_quarter.Quarter(abs(a), abs(b))
-    if shift == 0.0:
-        return quarter.points(*_symmetric_layout(m, quarter.a_major), a, b)
-    return quarter.shifted_points(a, b, m, shift)
+    p = perimeter(a, b)
+    start = 0.0 if (m % 2 == 1 or m == 2) else 0.5 * p / m
+    t = angle_at_arc(start + shift + p / m * np.arange(m), a, b)
+    return np.column_stack((a * np.cos(t), b * np.sin(t)))
 
 
 def ellipse_slots(a: float, b: float, poe: int | float, n: int, shift: float = 0.0) -> np.ndarray:
-    """Slot offsets (n, 2) in the virtual-centre frame (x along its heading), metres."""
+    """Slot offsets (n, 2) in m in the virtual-centre frame (x along its heading)."""
     n = int(n)
     if n <= 0:
         return np.zeros((0, 2))

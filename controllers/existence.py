@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from controllers.base import EVERY, Topology
+from controllers.base import Topology
 
 EPSILON = 1.0 / 32.0
 UPPER = 0.5
@@ -50,53 +50,29 @@ def existence_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """New confidence and membership rows (len(rows), N) for `rows`.
 
-    `A`: the tick's delivered messages, as the bus's `Topology` (its CSR form is built once
-    per matrix) or a plain matrix. `conf` and `member` are last tick's published arrays
-    (N, N); robot i reads only its own row and the rows of robots j with A[i, j] = 1. NaN
-    (never published) counts as 0.
+    `A`: the tick's delivered messages (a `Topology` or a plain matrix; a stored 0 is no
+    link). `conf` and `member` are last tick's published arrays (N, N); robot i reads only
+    its own row and the rows of robots j with A[i, j] = 1. NaN (never published) counts as 0.
     """
-    links = A if isinstance(A, Topology) else Topology(_without_zeros(A))
+    links = A if isinstance(A, Topology) else Topology(A)
     rows = np.asarray(rows)
-    c = np.asarray(conf, dtype=float)
-    if np.count_nonzero(np.isfinite(c)) != c.size:
-        c = np.nan_to_num(c, nan=0.0)
-    new = confidence(links, c, epsilon)[rows]
+    new = confidence(links, np.nan_to_num(np.asarray(conf, dtype=float), nan=0.0), epsilon)
+    new = new[rows]
     old = np.asarray(member, dtype=float)[rows] > 0.5  # NaN (never published) is not > 0.5
     mem = np.where(old, new >= lower, new >= upper)
     return new, mem.astype(float)
 
 
-def _without_zeros(A: sp.spmatrix | sp.sparray | np.ndarray) -> sp.csr_array:
-    """A as CSR with only its non-zero entries: a stored 0 is no link."""
-    a = sp.csr_array(A, dtype=float, copy=True)
-    a.eliminate_zeros()
-    return a
-
-
 def confidence(links: Topology, conf: np.ndarray, epsilon: float) -> np.ndarray:
     """Every robot's new confidence array (N, N) from last tick's (finite) arrays `conf`:
     1 for itself and the robots it hears, else the best of what those heard, less ε, not
-    below 0.
-
-    The best over the neighbours is taken one neighbour slot at a time (every robot's k-th
-    neighbour at once, `Topology.neighbour_slots`): a few whole-array operations on the
-    graphs of a testbed, and never more than N x N values at once.
-    """
+    below 0."""
     n = len(conf)
-    slots = links.neighbour_slots
-    if slots and slots[0][0] is EVERY:  # everyone hears someone: the first slot starts it
-        best = conf[slots[0][1]]
-        slots = slots[1:]
-    else:  # robots that hear nobody keep -inf, hence 0 below
-        best = np.full((n, n), -np.inf)
-    for hearing, kth in slots:
-        if hearing is EVERY:
-            np.maximum(best, conf[kth], out=best)
-        else:
-            best[hearing] = np.maximum(best[hearing], conf[kth])
-    best -= epsilon
-    new = np.maximum(best, 0.0, out=best)
-    new[links.edges] = 1.0
+    i, j = links.edges
+    best = np.full((n, n), -np.inf)  # robots that hear nobody: 0 below
+    np.maximum.at(best, i, conf[j])
+    new = np.maximum(best - epsilon, 0.0)
+    new[i, j] = 1.0
     new.flat[:: n + 1] = 1.0  # c_ii = 1
     return new
 

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.angles import wrap_angle
+
 
 @dataclass(frozen=True)
 class FollowerParams:
@@ -116,7 +118,7 @@ class _LeaderPath:
                 x[:, None] for x in (chi, v, w, max_turn, t_sw, leg, w_corner)
             )
         p1, c1 = _arc(pl, chi, v, w, np.minimum(t, t_sw), max_turn)
-        turn = np.nan_to_num((leg - c1 + np.pi) % (2 * np.pi) - np.pi)
+        turn = np.nan_to_num(wrap_angle(leg - c1))
         t2 = np.where(np.isfinite(t_sw), np.maximum(t - t_sw, 0.0), 0.0)
         return _arc(p1, c1, v, np.sign(turn) * w_corner, t2, np.abs(turn))
 
@@ -165,7 +167,7 @@ def follower_waypoint(
         # the autopilot's commanded course: the turn it is starting, before it shows in the
         # course history (roll command 1.2 x course error, at most 35 deg)
         dc = np.atleast_1d(np.asarray(leader_desired_course, dtype=float))
-        dchi = (dc - chi + np.pi) % (2 * np.pi) - np.pi
+        dchi = wrap_angle(dc - chi)
         turning = np.isfinite(dchi) & (np.abs(dchi) > p.turn_threshold)
         dchi = np.nan_to_num(dchi)
         phi = np.minimum(1.2 * np.abs(dchi), np.radians(35))
@@ -270,11 +272,11 @@ def _guard(p, path, dt_l, pf, fchi, fv, fva, t_d, wp, airspeed):
     dist_wp = np.maximum(np.linalg.norm(rel, axis=-1), p.lookahead)
     b0 = np.arctan2(rel[:, 1], rel[:, 0])
     speeds = np.stack([airspeed, np.full(n, p.v_min), np.full(n, p.v_max)], -1)  # (N, V)
-    b0_rel = (b0 - fchi + np.pi) % (2 * np.pi) - np.pi
+    b0_rel = wrap_angle(b0 - fchi)
     # the nominal bearing first, then bearings all round relative to the follower's course
     delta = np.concatenate([b0_rel[:, None], b0_rel[:, None] * 0 + _OFFSETS], -1)  # (N, B)
     bear = fchi[:, None] + delta
-    off = np.abs((delta - b0_rel[:, None] + np.pi) % (2 * np.pi) - np.pi)  # from nominal
+    off = np.abs(wrap_angle(delta - b0_rel[:, None]))  # from nominal
     after = np.clip(s - t_d[:, None], 0.0, None)  # (N, S)
     omega = 9.80665 * np.tan(np.radians(30)) / np.maximum(fv, 5.0)  # (N,)
     turn = np.clip(

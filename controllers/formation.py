@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 
 def circle_offsets(active: np.ndarray, radius: float) -> np.ndarray:
-    """Slot offsets (N, 2) in the virtual-centre frame; NaN for inactive robots.
+    """Slot offsets (N, 2) in m in the virtual-centre frame; NaN for inactive robots.
 
     Active robots take slots in robot-number order, n the number of active robots. Slot k
     (0-based) sits at angle (π/n if n is even else 0) − 2πk/n from the virtual centre's
@@ -14,6 +16,14 @@ def circle_offsets(active: np.ndarray, radius: float) -> np.ndarray:
     same circle at the start, so a team placed that way starts in formation.
     """
     active = np.asarray(active, dtype=bool)
+    return _offsets(active.tobytes(), float(radius)).copy()
+
+
+@lru_cache(maxsize=16)
+def _offsets(active: bytes, radius: float) -> np.ndarray:
+    """`circle_offsets` of the active mask's bytes: the slots hold for a stage, and the
+    families ask for them every tick."""
+    active = np.frombuffer(active, dtype=bool)
     offsets = np.full((len(active), 2), np.nan)
     n = int(active.sum())
     if n == 0:

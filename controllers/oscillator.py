@@ -45,7 +45,6 @@ point with zero velocity. The oscillation is centred on the arena's origin.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -54,15 +53,8 @@ from scipy.linalg import expm
 from controllers.base import (
     ControllerFamily,
     FieldSpec,
-    Heard,
-    Index,
-    PlanCache,
-    Reference,
     TickInput,
     TickOutput,
-    all_finite,
-    all_true,
-    as_index,
     finite_rows,
 )
 from controllers.formation import circle_offsets
@@ -71,21 +63,12 @@ from controllers.handpoint import hand_command
 
 @lru_cache(maxsize=1024)
 def exact_step_matrix(alpha: float, c: float, T: float) -> np.ndarray:
-    """2x4 map [ξ_i, ζ_i, ξ̄, ζ̄][k] -> [ξ_i, ζ_i][k+1] of the exact discretisation."""
+    """2x4 map [ξ_i, ζ_i, ξ̄, ζ̄][k] -> [ξ_i, ζ_i][k+1] of the exact discretisation (α in
+    s⁻², c in s⁻¹, T in s). Cached: α and c hold for a stage, and expm costs ~50 µs."""
     m = np.array(
         [[0.0, 1.0, 0.0, 0.0], [-alpha, -c, 0.0, c], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -alpha, 0.0]]
     )
     f = expm(m * T)[:2].copy()
-    f.flags.writeable = False
-    return f
-
-
-@lru_cache(maxsize=64)
-def _step_matrices(alpha: bytes, c: bytes, shape: tuple[int, ...], T: float) -> np.ndarray:
-    """`exact_step_matrix` of every element of α and c (the bytes of arrays of `shape`),
-    stacked (*shape, 2, 4): α and c hold for a stage, so a tick looks up one key, not 2n."""
-    pairs = zip(np.frombuffer(alpha).tolist(), np.frombuffer(c).tolist(), strict=True)
-    f = np.stack([exact_step_matrix(a, cc, T) for a, cc in pairs]).reshape(*shape, 2, 4)
     f.flags.writeable = False
     return f
 
@@ -100,35 +83,32 @@ def oscillator_step(
     T: float,
     method: str = "exact",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One step for (n, 2) states: own (ξ, ζ), heard mean (ξ̄, ζ̄), coupling c and α (n, 2)."""
+    """One step for (n, 2) states: own (ξ, ζ) (m, m/s), heard mean (ξ̄, ζ̄), coupling c (s⁻¹)
+    and α (s⁻²), (n, 2) each; the mean counts only where c > 0."""
     xi, zeta = np.asarray(xi, dtype=float), np.asarray(zeta, dtype=float)
-    c, alpha = np.asarray(c, dtype=float), np.asarray(alpha, dtype=float)
-    if c.shape != xi.shape or alpha.shape != xi.shape:
-        c, alpha = np.broadcast_to(c, xi.shape), np.broadcast_to(alpha, xi.shape)
-    if method == "zoh":
-        u = -alpha * xi + c * (np.nan_to_num(zeta_bar) - zeta)
+    c = np.broadcast_to(np.asarray(c, dtype=float), xi.shape)
+    alpha = np.broadcast_to(np.asarray(alpha, dtype=float), xi.shape)
+    coupled = c > 0
+    xi_bar, zeta_bar = np.where(coupled, xi_bar, 0.0), np.where(coupled, zeta_bar, 0.0)
+    if method == "zoh":  # eqs. 4.14-4.15
+        u = -alpha * xi + c * (zeta_bar - zeta)
         return xi + T * zeta + 0.5 * T * T * u, zeta + T * u
     if method != "exact":
         raise ValueError(f"unknown oscillator method {method!r} (expected 'exact' or 'zoh')")
-    # One matrix-vector product per (robot, axis), all in one stacked matmul (the same BLAS
-    # product per pair as f @ s, so the same numbers); the mean counts only where c > 0.
-    s = np.empty((*xi.shape, 4, 1))
-    s[..., 0, 0] = xi
-    s[..., 1, 0] = zeta
-    coupled = c > 0
-    if all_true(coupled):
-        s[..., 2, 0] = xi_bar
-        s[..., 3, 0] = zeta_bar
-    else:
-        s[..., 2, 0] = np.where(coupled, xi_bar, 0.0)
-        s[..., 3, 0] = np.where(coupled, zeta_bar, 0.0)
-    f = _step_matrices(alpha.tobytes(), c.tobytes(), xi.shape, T)
+    f = np.array(
+        [
+            exact_step_matrix(a, cc, T)
+            for a, cc in zip(alpha.ravel().tolist(), c.ravel().tolist(), strict=True)
+        ]
+    ).reshape(*xi.shape, 2, 4)
+    s = np.stack((xi, zeta, xi_bar, zeta_bar), axis=-1)[..., None]
     new = np.matmul(f, s)
     return new[..., 0, 0], new[..., 1, 0]
 
 
 def reference_oscillator(state0: np.ndarray, alpha: np.ndarray, t: float) -> np.ndarray:
-    """Exact reference (ξ_x0, ξ_y0, ζ_x0, ζ_y0) at time t from its state at 0 (eqs. 4.8-4.9)."""
+    """Exact reference (ξ_x0, ξ_y0, ζ_x0, ζ_y0) at time t (s) from its state at 0
+    (eqs. 4.8-4.9 with 1/√α)."""
     s0 = np.asarray(state0, dtype=float)
     w = np.sqrt(np.asarray(alpha, dtype=float))
     c, s = np.cos(w * t), np.sin(w * t)
@@ -138,26 +118,10 @@ def reference_oscillator(state0: np.ndarray, alpha: np.ndarray, t: float) -> np.
 
 
 def default_beta(alpha: np.ndarray, extra: dict) -> np.ndarray:
-    """β per axis: `extra["oscillator_beta"]` or the thesis's 10α."""
+    """β per axis (s⁻¹): `extra["oscillator_beta"]` or the thesis's 10α."""
     if "oscillator_beta" in extra:
         return np.full_like(alpha, float(extra["oscillator_beta"]))
     return 10.0 * alpha
-
-
-@dataclass(frozen=True)
-class _Plan:
-    """What the family knows of its rows while they, the codes and the spacing hold."""
-
-    index: Index
-    """The family's rows (EVERY when all robots, a slice when contiguous)."""
-    lead: np.ndarray
-    """Leader (code 16) or not, per row."""
-    leaders: Index | None
-    """Positions of the leaders among the rows (None: no leader)."""
-    leader_robots: Index | None
-    """The leaders' robot indices (they read the planner)."""
-    delta: np.ndarray | None
-    """Offset δ_i of each row (world frame), None without spacing."""
 
 
 class OscillatorFamily(ControllerFamily):
@@ -170,126 +134,58 @@ class OscillatorFamily(ControllerFamily):
         "osc_alpha": FieldSpec((2,)),
     }
 
-    def __init__(self) -> None:
-        self._plans: PlanCache[_Plan] = PlanCache()
-
-    def _plan(self, rows: np.ndarray, inp: TickInput, spacing: float) -> _Plan:
-        def build() -> _Plan:
-            lead = inp.codes[rows] == 16
-            leaders = robots = None
-            if lead.any():
-                leaders, robots = as_index(np.flatnonzero(lead)), as_index(rows[lead], inp.n)
-            delta = None
-            if spacing > 0:
-                delta = np.nan_to_num(circle_offsets(inp.codes != 0, spacing))[rows]
-                delta.flags.writeable = False
-            return _Plan(as_index(rows, inp.n), lead, leaders, robots, delta)
-
-        return self._plans.get((rows.tobytes(), inp.codes.tobytes(), spacing), build)
-
     def step(self, rows: np.ndarray, inp: TickInput, out: TickOutput) -> None:
-        ex = inp.gains.extra
-        plan = self._plan(rows, inp, float(ex.get("oscillator_spacing", 0.0)))
-        ref = inp.reference(plan.leader_robots) if plan.leaders is not None else None
-        alpha = _alpha(inp, plan, ref)
-        out.next.set_rows("osc_alpha", plan.index, alpha)
-        if all_finite(alpha):
-            r, lead, delta = plan.index, plan.leaders, plan.delta
-        else:  # robots that know no α yet (nobody they hear has one) stand still
-            active = finite_rows(alpha)
-            if not active.any():
-                return
-            r, alpha = np.arange(inp.n)[plan.index][active], alpha[active]
-            sub = plan.lead[active]
-            lead = sub if sub.any() else None
-            delta = None if plan.delta is None else plan.delta[active]
-        _oscillate(inp, out, r, alpha, lead, delta, ref)
-
-
-def _alpha(inp: TickInput, plan: _Plan, ref: Reference | None) -> np.ndarray:
-    """α of each row: leaders' from the planner, followers' the mean of what they hear (or,
-    hearing none, their own last one); NaN where none is known yet."""
-    heard = inp.heard("osc_alpha")
-    count = heard.count[plan.index]
-    informed = count > 0
-    if all_true(informed):
-        alpha = heard.total[plan.index] / count[:, None]
-    else:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            alpha = heard.total[plan.index] / count[:, None]
-        lonely = ~informed & ~plan.lead
-        own = inp.prev["osc_alpha"][plan.index][lonely]
-        alpha[lonely] = np.where(np.isfinite(own).all(axis=1)[:, None], own, np.nan)
-    if plan.leaders is not None:
-        alpha[plan.leaders] = ref.alpha
-    return alpha
-
-
-def _oscillate(
-    inp: TickInput,
-    out: TickOutput,
-    r: Index,
-    alpha: np.ndarray,
-    lead: Index | None,
-    delta: np.ndarray | None,
-    ref: Reference | None,
-) -> None:
-    """Step the oscillators of robots `r` (α one row each; `lead`: positions of the leaders
-    among them; `delta`: their offsets) and drive their hand points onto them."""
-    g = inp.gains
-    ex = g.extra
-    # Columns ξ_x, ξ_y, ζ_x, ζ_y side by side (the leader reads them so from the planner):
-    # one operation per step for both states and both axes.
-    beta = np.tile(default_beta(alpha, ex), 2)
-    beta0 = beta
-    if "oscillator_leader_gain" in ex:
-        beta0 = np.full_like(beta, float(ex["oscillator_leader_gain"]))
-    # What each robot hears: the neighbours that have an oscillator (ξ and ζ go together).
-    heard = _heard_states(inp)
-    # Oscillator coordinates: hand point minus the robot's offset δ_i (world frame).
-    hand = inp.hand[r]
-    if delta is not None:
+        g, ex = inp.gains, inp.gains.extra
+        lead = inp.codes[rows] == 16
+        ref = inp.reference(rows[lead]) if lead.any() else None
+        # α: leaders' from the planner, followers' the mean of what they hear (or, hearing
+        # none, their own last one). Robots that know no α yet stand still.
+        total, count = inp.topology.heard(inp.delivered["osc_alpha"])
+        count = count[rows][:, None]
+        alpha = np.where(count > 0, total[rows] / np.maximum(count, 1.0), np.nan)
+        alone = (count[:, 0] == 0) & ~lead
+        alpha[alone] = inp.prev["osc_alpha"][rows][alone]
+        if ref is not None:
+            alpha[lead] = ref.alpha
+        out.next.write("osc_alpha", rows, alpha)
+        active = finite_rows(alpha)
+        r, alpha, lead = rows[active], alpha[active], lead[active]
+        # Oscillator coordinates: hand point minus the robot's offset δ_i (world frame).
+        hand = inp.hand[r]
+        spacing = float(ex.get("oscillator_spacing", 0.0))
+        delta = np.zeros((len(r), 2))
+        if spacing > 0:
+            delta = np.nan_to_num(circle_offsets(inp.codes != 0, spacing))[r]
         hand = hand - delta
-    xi, zeta = inp.prev["xi"][r], inp.prev["zeta"][r]
-    if inp.delivered is inp.prev:  # the own rows of what was heard are the robots' own
-        known = None if heard.all_finite else heard.finite[r]
-    else:  # own memory is not delayed: its own finiteness
-        known = finite_rows(np.concatenate((xi, zeta), axis=1))
-        known = None if all_true(known) else known
-    if known is not None:  # a new oscillator starts at the hand point, at rest
-        fresh = ~known
-        xi, zeta = xi.copy(), zeta.copy()
-        xi[fresh] = hand[fresh]
-        zeta[fresh] = 0.0
-
-    # Weighted sums β Σ_j (·)_j + β_0 b_i (·)_0 and coupling c = β deg + β_0 b_i, per column.
-    w = beta * heard.total[r]
-    c = beta * heard.count[r][:, None]
-    if lead is not None:
-        w[lead] += beta0[lead] * ref.oscillator
-        c[lead] += beta0[lead]
-    coupled = c > 0
-    if all_true(coupled):
-        bar = w / c
-    else:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            bar = np.where(coupled, w / c, 0.0)
-
-    method = str(ex.get("oscillator_method", "exact"))
-    xi_new, zeta_new = oscillator_step(
-        xi, zeta, bar[:, :2], bar[:, 2:], c[:, :2], alpha, g.T, method
-    )
-
-    u = (xi_new - xi) / g.T - g.k_track * (hand - xi)
-    cos, sin = inp.heading
-    command = hand_command(
-        cos[r], sin[r], u[:, 0], u[:, 1], g.hand_distance, g.max_speed, g.max_rot_speed
-    )
-    out.drive(r, command, xi_new if delta is None else xi_new + delta)
-    out.next.set_rows("xi", r, xi_new)
-    out.next.set_rows("zeta", r, zeta_new)
-
-
-def _heard_states(inp: TickInput) -> Heard:
-    """The delivered (ξ, ζ) side by side (N, 4) as the neighbours heard them."""
-    return inp.heard_of(np.concatenate((inp.delivered["xi"], inp.delivered["zeta"]), axis=1))
+        # Own state; a new oscillator starts at the hand point, at rest.
+        xi, zeta = inp.prev["xi"][r].copy(), inp.prev["zeta"][r].copy()
+        fresh = ~(finite_rows(xi) & finite_rows(zeta))
+        xi[fresh], zeta[fresh] = hand[fresh], 0.0
+        # What each robot hears (ξ_j, ζ_j side by side: x, y, x, y) from the neighbours
+        # that have an oscillator, weighted by β, plus β_0 b_i (ξ_0, ζ_0) for the leader.
+        beta = np.tile(default_beta(alpha, ex), 2)
+        beta0 = beta
+        if "oscillator_leader_gain" in ex:
+            beta0 = np.full_like(beta, float(ex["oscillator_leader_gain"]))
+        heard = np.hstack((inp.delivered["xi"], inp.delivered["zeta"]))
+        total, count = inp.topology.heard(heard)
+        w = beta * total[r]
+        c = beta * count[r][:, None]
+        if ref is not None:
+            w[lead] += beta0[lead] * ref.oscillator
+            c[lead] += beta0[lead]
+        bar = np.where(c > 0, w / np.where(c > 0, c, 1.0), 0.0)
+        method = str(ex.get("oscillator_method", "exact"))
+        xi_new, zeta_new = oscillator_step(
+            xi, zeta, bar[:, :2], bar[:, 2:], c[:, :2], alpha, g.T, method
+        )
+        # Hand-point feedback (eqs. 4.12-4.13): u = Δξ/T − k_f (h − ξ).
+        u = (xi_new - xi) / g.T - g.k_track * (hand - xi)
+        theta = inp.pose[r, 2]
+        command = hand_command(
+            np.cos(theta), np.sin(theta), u[:, 0], u[:, 1], g.hand_distance, g.max_speed,
+            g.max_rot_speed,
+        )  # fmt: skip
+        out.drive(r, command, xi_new + delta)
+        out.next.write("xi", r, xi_new)
+        out.next.write("zeta", r, zeta_new)

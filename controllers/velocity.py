@@ -18,120 +18,58 @@ ring of 6, where k_p = k_v = 1 is not).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from controllers.base import (
-    ControllerFamily,
-    FieldSpec,
-    Index,
-    PlanCache,
-    TickInput,
-    TickOutput,
-    all_finite,
-    as_index,
-    finite_rows,
-)
+from controllers.base import ControllerFamily, FieldSpec, TickInput, TickOutput, finite_rows
 from controllers.formation import circle_offsets
-from controllers.handpoint import Heading, hand_command
+from controllers.handpoint import hand_command
 
 
-def measured_hand_velocity(
-    pose: np.ndarray, velocity: np.ndarray, distance: float, heading: Heading | None = None
-) -> np.ndarray:
-    """ḣ = [[cos θ, −L sin θ], [sin θ, L cos θ]] (v, ω) for poses (N, 3), velocities (N, 2);
-    `heading` = (cos θ, sin θ) of the poses when the caller has them already."""
-    c, s = heading if heading is not None else (np.cos(pose[:, 2]), np.sin(pose[:, 2]))
+def measured_hand_velocity(pose: np.ndarray, velocity: np.ndarray, distance: float) -> np.ndarray:
+    """ḣ = [[cos θ, −L sin θ], [sin θ, L cos θ]] (v, ω) (m/s) for poses (N, 3) and measured
+    velocities (N, 2) (m/s, rad/s)."""
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     v, w = velocity[:, 0], velocity[:, 1]
-    out = np.empty((len(v), 2))
-    out[:, 0] = c * v - distance * s * w
-    out[:, 1] = s * v + distance * c * w
-    return out
-
-
-@dataclass(frozen=True)
-class _Plan:
-    """What the family knows of its rows while they, the codes and the radius hold."""
-
-    index: Index
-    """The family's rows (EVERY when all robots, a slice when contiguous)."""
-    offsets: np.ndarray
-    """Every robot's slot δ_j (N, 2), world frame; 0 for robots without one."""
-    own_offsets: np.ndarray
-    """The rows' slots."""
+    return np.column_stack((c * v - distance * s * w, s * v + distance * c * w))
 
 
 class VelocityConsensusFamily(ControllerFamily):
     codes = frozenset({4})
     fields = {"hvel": FieldSpec((2,))}
 
-    def __init__(self) -> None:
-        self._plans: PlanCache[_Plan] = PlanCache()
-
-    def _plan(self, rows: np.ndarray, inp: TickInput) -> _Plan:
-        def build() -> _Plan:
-            offsets = np.nan_to_num(circle_offsets(inp.codes != 0, inp.gains.formation_radius))
-            own = offsets[rows]
-            offsets.flags.writeable = own.flags.writeable = False
-            return _Plan(as_index(rows, inp.n), offsets, own)
-
-        key = (rows.tobytes(), inp.codes.tobytes(), inp.gains.formation_radius)
-        return self._plans.get(key, build)
-
     def step(self, rows: np.ndarray, inp: TickInput, out: TickOutput) -> None:
         g = inp.gains
         kp = float(g.extra.get("velocity_kp", 0.5))
         kv = float(g.extra.get("velocity_kv", 1.0))
-        plan = self._plan(rows, inp)
-        r = plan.index
-        pos_i, zeta_own = _own_state(inp, r)
-        pos_i -= plan.own_offsets
-        heard = _heard_states(inp, plan.offsets)
-        deg = heard.count[r][:, None]
-        total = heard.total[r]
-        u = -(kp * (deg * pos_i - total[:, :2]) + kv * (deg * zeta_own - total[:, 2:]))
-        zeta = zeta_own + g.T * u
-        speed = np.hypot(zeta[:, 0], zeta[:, 1])
-        too_fast = speed > g.max_speed
-        if too_fast.any():
-            zeta[too_fast] *= (g.max_speed / speed[too_fast])[:, None]
-        c, s = inp.heading
-        out.v[r], out.omega[r] = hand_command(
-            c[r], s[r], zeta[:, 0], zeta[:, 1], g.hand_distance, g.max_speed, g.max_rot_speed
-        )
-        out.next.set_rows("hvel", r, zeta)
-
-
-def _own_state(inp: TickInput, r: Index) -> tuple[np.ndarray, np.ndarray]:
-    """Copies of the rows' own hand points (as published last tick, the same tick as the
-    neighbours' ones) and velocity states ζ_i; where none was published yet, the hand point
-    and the hand-point velocity measured now."""
-    hand = inp.prev["hand"][r].copy()
-    if not all_finite(hand):
+        L = g.hand_distance
+        delta = np.nan_to_num(circle_offsets(inp.codes != 0, g.formation_radius))
+        # Own state: hand point as published last tick (the neighbours' tick), ζ_i; where
+        # none was published yet, the hand point and hand-point velocity measured now.
+        hand = inp.prev["hand"][rows].copy()
         stale = ~finite_rows(hand)
-        hand[stale] = inp.hand[r][stale]
-    zeta = inp.prev["hvel"][r].copy()
-    if not all_finite(zeta):
+        hand[stale] = inp.hand[rows][stale]
+        zeta = inp.prev["hvel"][rows].copy()
         fresh = ~finite_rows(zeta)
-        c, s = inp.heading
-        heading = (c[r][fresh], s[r][fresh])
-        zeta[fresh] = measured_hand_velocity(
-            inp.pose[r][fresh], inp.velocity[r][fresh], inp.gains.hand_distance, heading
-        )
-    return hand, zeta
-
-
-def _heard_states(inp: TickInput, offsets: np.ndarray):
-    """Σ_j a_ij (h_j − δ_j) and Σ_j a_ij ζ_j side by side (N, 4), and the count, over the
-    neighbours that published both. Neighbours not running code 4 (a code-3 leader) have
-    no ζ: they are heard through their measured hand-point velocity."""
-    heard = inp.delivered
-    zetas = heard["hvel"]
-    if not all_finite(zetas):
-        zetas = zetas.copy()
+        zeta[fresh] = measured_hand_velocity(inp.pose[rows][fresh], inp.velocity[rows][fresh], L)
+        # Neighbours: h_j − δ_j and ζ_j (a neighbour without ζ, a code-3 leader say, is
+        # heard through its measured hand-point velocity), counted where both are known.
+        heard = inp.delivered
+        zetas = heard["hvel"].copy()
         missing = ~finite_rows(zetas)
         zetas[missing] = measured_hand_velocity(
-            heard["pose"][missing], heard["velocity"][missing], inp.gains.hand_distance
+            heard["pose"][missing], heard["velocity"][missing], L
         )
-    return inp.heard_of(np.concatenate((heard["hand"] - offsets, zetas), axis=1))
+        total, count = inp.topology.heard(np.hstack((heard["hand"] - delta, zetas)))
+        total, count = total[rows], count[rows][:, None]
+        u = -(
+            kp * (count * (hand - delta[rows]) - total[:, :2]) + kv * (count * zeta - total[:, 2:])
+        )
+        zeta = zeta + g.T * u
+        speed = np.hypot(zeta[:, 0], zeta[:, 1])
+        too_fast = speed > g.max_speed
+        zeta[too_fast] *= (g.max_speed / speed[too_fast])[:, None]
+        theta = inp.pose[rows, 2]
+        out.v[rows], out.omega[rows] = hand_command(
+            np.cos(theta), np.sin(theta), zeta[:, 0], zeta[:, 1], L, g.max_speed, g.max_rot_speed
+        )
+        out.next.write("hvel", rows, zeta)

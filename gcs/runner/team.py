@@ -7,7 +7,7 @@ controller are refused before the run starts.
 With a bus delay of d ticks the neighbours' messages a robot hears at tick k are those
 published at tick k - 1 - d (the initial, unpublished ones before that tick exists); its own
 memory is last tick's row, never delayed. The team keeps the last d + 1 published messages
-for that: references only, since published messages are read-only and copy-on-write.
+for that: references only, since published messages are read-only.
 """
 
 from __future__ import annotations
@@ -43,20 +43,9 @@ class Team:
         self._history: deque[Messages] = deque([self.messages] * (self.delay + 1))
         """The last d + 1 published messages, oldest first (the initial ones before)."""
         self.k = 0
-        self._rows_key: bytes | None = None
+        self._codes: bytes | None = None
         self._rows: list[tuple[ControllerFamily, np.ndarray]] = []
-
-    def _family_rows(self, codes: np.ndarray) -> list[tuple[ControllerFamily, np.ndarray]]:
-        """Each family with the rows whose code it serves (cached while the codes hold)."""
-        key = codes.tobytes()
-        if key != self._rows_key:
-            self._rows_key = key
-            self._rows = [
-                (f, r)
-                for f in self.families
-                if (r := np.flatnonzero(np.isin(codes, tuple(f.codes)))).size
-            ]
-        return self._rows
+        """Each family with the rows whose code it serves, for the codes `_codes`."""
 
     def check_codes(self, codes: np.ndarray) -> None:
         missing = sorted(set(np.unique(codes).tolist()) - self.codes_available)
@@ -91,18 +80,21 @@ class Team:
             delivered,
         )
         out = TickOutput.idle(self.n, prev)
-        sent = out.next
-        sent.adopt("pose", pose.copy())  # copies the caller's arrays, made for the field
-        sent.adopt("hand", inp.hand)
-        sent.adopt("velocity", velocity.copy())
-        for family, rows in self._family_rows(codes):
+        out.next["pose"] = pose
+        out.next["hand"] = inp.hand
+        out.next["velocity"] = velocity
+        if codes.tobytes() != self._codes:  # a new stage's codes
+            self._codes = codes.tobytes()
+            self._rows = [
+                (f, rows)
+                for f in self.families
+                if (rows := np.flatnonzero(np.isin(codes, tuple(f.codes)))).size
+            ]
+        for family, rows in self._rows:
             family.step(rows, inp, out)
         out.next.publish()  # what the robots sent: read-only from here on
         self.messages = out.next
-        if self.delay:
-            self._history.popleft()
-            self._history.append(out.next)
-        else:
-            self._history[0] = out.next
+        self._history.append(out.next)
+        self._history.popleft()
         self.k += 1
         return out

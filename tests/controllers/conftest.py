@@ -3,29 +3,16 @@
 It follows the runner's contract: every tick the robots publish their own odometry (`pose`,
 `hand`, `velocity`), each family steps its rows from last tick's messages, and the robots then
 integrate (v, ω) exactly for one period (a unicycle with constant inputs moves on an arc).
-
-Also `uncompiled_quarter`: the ellipse solver's source run as Python, for the tests that replace
-its globals (a compiled module's calls do not look them up).
 """
 
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 
-import controllers
-import controllers.ellipse
-from controllers.base import Gains, Messages, Reference, TickInput, TickOutput
-
-try:  # the bus hands controllers a Topology (matrix with cached derived forms)
-    from controllers.base import Topology as _Topology
-except ImportError:  # pragma: no cover - older contract: the bare matrix
-    _Topology = sp.csr_array
+from controllers.base import Gains, Messages, Reference, TickInput, TickOutput, Topology
 from controllers.handpoint import hand_point
 from controllers.registry import message_fields
 
@@ -101,7 +88,7 @@ def run_lockstep(
         inp = TickInput(
             k,
             k * gains.T,
-            _Topology(a_k),
+            Topology(a_k),
             codes_k,
             pose.copy(),
             np.zeros((n, 2)),
@@ -142,23 +129,3 @@ def lockstep():
 @pytest.fixture
 def make_ref():
     return make_reference
-
-
-def load_uncompiled_quarter():
-    """`controllers/ellipse_quarter.py` loaded from its source as a separate module, so
-    uncompiled even where the install compiled it: the form whose globals (`_ellipeinc`,
-    `_solve`) a test can replace."""
-    source = Path(controllers.__file__).with_name("ellipse_quarter.py")
-    spec = importlib.util.spec_from_file_location("ellipse_quarter_uncompiled", source)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert not module.COMPILED
-    return module
-
-
-@pytest.fixture
-def uncompiled_quarter(monkeypatch):
-    """`controllers.ellipse` running on the uncompiled quarter solver for this test."""
-    module = load_uncompiled_quarter()
-    monkeypatch.setattr(controllers.ellipse, "ellipse_quarter", module)
-    return module

@@ -129,12 +129,60 @@ def test_degenerate_inputs():
     np.testing.assert_allclose(one, [[1, 0], [0, 0], [-1, 0]], atol=1e-12)
 
 
-def test_cached_points_equal_uncached_and_are_a_copy():
-    from controllers.ellipse import ellipse_points, ellipse_points_uncached
+def spacing_error(points: np.ndarray, a: float, b: float) -> float:
+    """Worst deviation over P of the quadrature arcs between consecutive points from P/m."""
+    m, p = len(points), perimeter(a, b)
+    t = np.sort(np.mod(np.arctan2(points[:, 1] / b, points[:, 0] / a), 2 * np.pi))
+    ends = np.append(t[1:], t[0] + 2 * np.pi)
+    gaps = np.array([quad_arc(t0, t1, a, b) for t0, t1 in zip(t, ends, strict=True)])
+    return float(np.max(np.abs(gaps - p / m)) / p)
 
-    first = ellipse_points(2.0, 0.4, 7, 0.3)
-    np.testing.assert_array_equal(first, ellipse_points_uncached(2.0, 0.4, 7, 0.3))
-    first[:] = 0.0  # the caller's copy: the cache must not change
-    np.testing.assert_array_equal(
-        ellipse_points(2.0, 0.4, 7, 0.3), ellipse_points_uncached(2.0, 0.4, 7, 0.3)
-    )
+
+@pytest.mark.parametrize("m", [3, 4, 7, 50])
+@pytest.mark.parametrize("a,b", [(2.0, 0.2), (2.0, 0.02), (2.0, 2e-4), (0.02, 2.0)])
+def test_flat_ellipses_keep_equal_arcs(a, b, m):
+    """b/a down to 1e-4, where ds/dt nearly vanishes at the vertices."""
+    pts = ellipse_points(a, b, m, shift=0.11)
+    assert spacing_error(pts, a, b) <= 1e-9
+    np.testing.assert_allclose((pts[:, 0] / a) ** 2 + (pts[:, 1] / b) ** 2, 1.0, atol=1e-12)
+
+
+def test_a_segment_places_points_on_the_major_axis():
+    pts = ellipse_points(2.0, 0.0, 4)  # perimeter 8: points at arcs 1, 3, 5, 7
+    np.testing.assert_allclose(pts, [[1, 0], [-1, 0], [-1, 0], [1, 0]], atol=1e-12)
+
+
+@pytest.mark.parametrize("m", [3, 4, 5, 6, 7, 10, 13, 50])
+@pytest.mark.parametrize("a,b", [(2.0, 0.4), (0.4, 2.0), (2.0, 2e-6)])
+def test_shift_zero_points_are_mirror_images_about_the_x_axis(a, b, m):
+    pts = ellipse_points(a, b, m)
+    mirrored = pts * [1.0, -1.0]
+    # Each point's mirror image is a point of the formation.
+    gap = np.abs(mirrored[:, None, :] - pts[None, :, :]).max(axis=2).min(axis=1)
+    assert gap.max() <= 1e-12 * max(a, b)
+
+
+@pytest.mark.parametrize("a,b", [(2.0, 1.0), (1.0, 2.0), (2.0, 0.0), (1.0, 1.0)])
+def test_angle_at_arc_inverts_arc_length_for_any_s(a, b):
+    p = perimeter(a, b)
+    s = np.linspace(-2.5 * p, 2.5 * p, 101)
+    t = angle_at_arc(s, a, b)
+    assert ((t >= 0) & (t < 2 * np.pi)).all()
+    np.testing.assert_allclose(arc_length(t, a, b), np.mod(s, p), atol=1e-12 * p)
+
+
+def test_non_finite_inputs_give_nan_not_an_error():
+    assert np.isnan(ellipse_points(np.nan, 1.0, 3)).all()
+    assert np.isnan(ellipse_points(1.0, 1.0, 3, shift=np.inf)).all()
+    assert np.isnan(angle_at_arc([np.inf, 1.0], 1.0, np.nan)).all()
+
+
+def test_arc_length_avoids_the_ellipeinc_defect():
+    """scipy gh-19498: `ellipeinc` is off by up to 0.5 at some single arguments; the arc
+    length is continuous and increasing across a fine grid of every quarter."""
+    for a, b in ((2.0, 1.0), (1.0, 3.0), (5.0, 0.5)):
+        t = np.linspace(0.0, 2 * np.pi, 20001)
+        s = arc_length(t, a, b)
+        steps = np.diff(s)
+        assert (steps > 0).all()
+        assert steps.max() <= 1.01 * max(a, b) * (t[1] - t[0])

@@ -1,27 +1,18 @@
-"""The cheap paths of a tick compute what the plain law says.
+"""Codes 1-3 and the team's contract, held to the laws written out robot by robot.
 
-Team.tick avoids copies and gathers: messages are copy-on-write, rows are slices when they
-can be, masks are built only when some robot has not published yet, and neighbour sums are
-computed once a tick. These tests hold those paths to the law written out robot by robot,
-and to each other (slice, index array, mask; every robot finite or not).
+The consensus update and the slot tracking against docs/controllers.md one robot at a time,
+on random graphs with robots that have published nothing yet; what the team publishes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
-from controllers.base import (
-    COMMON_FIELDS,
-    EVERY,
-    Gains,
-    Messages,
-    TickInput,
-    TickOutput,
-    as_index,
-    wrap_angle,
-)
-from controllers.consensus import ConsensusFamily, Slots, consensus_update, track_slots
+from controllers.angles import wrap_angle
+from controllers.base import COMMON_FIELDS, Gains, Messages, TickInput, TickOutput
+from controllers.consensus import ConsensusFamily, consensus_update, track_slots
 from controllers.formation import circle_offsets
 from controllers.handpoint import hand_point
 from controllers.registry import build_families, message_fields
@@ -75,59 +66,17 @@ def consensus_by_robot(inp: TickInput, rows, beta) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def test_messages_are_copy_on_write_and_published_read_only():
+def test_published_messages_are_read_only_and_next_tick_starts_from_them():
     m = Messages.allocate(3, {"a": COMMON_FIELDS["vc"], "b": COMMON_FIELDS["team"]})
-    m["a"][0] = 1.0
-    c = m.copy()
-    assert np.shares_memory(c._arrays["b"], m._arrays["b"])  # not indexed: not copied
-    np.testing.assert_array_equal(c["b"], m["b"])  # indexing takes a copy (it may write)
-    assert not np.shares_memory(c._arrays["b"], m._arrays["b"])
-    c["a"][1] = 2.0
-    c["b"] = np.arange(3.0)
-    assert np.isnan(m["a"][1]).all() and np.isnan(m["b"]).all()  # the original is untouched
-    assert (c["a"][0] == 1.0).all() and (c["a"][1] == 2.0).all()  # and read where unwritten
-    with pytest.raises(ValueError, match="read-only"):
-        m["a"][2] = 3.0  # published: last tick's messages cannot change
-    c.publish()
-    with pytest.raises(ValueError, match="read-only"):
-        c["b"][0] = 5.0
-    d = c.copy()
-    d["b"] = 7.0  # a whole-field write broadcasts like an assignment
-    np.testing.assert_array_equal(d["b"], [7.0, 7.0, 7.0])
-    np.testing.assert_array_equal(c["b"], [0.0, 1.0, 2.0])
-
-
-def test_adopted_fields_are_not_copied_and_published_read_only():
-    m = Messages.allocate(3, {"a": COMMON_FIELDS["vc"], "b": COMMON_FIELDS["team"]})
-    c = m.copy()
-    mine = np.ones((3, 3))
-    c.adopt("a", mine)  # made for the field: taken as it is
-    assert c["a"] is mine
-    c.adopt("b", m["b"])  # published already: shared, copied when indexed
-    assert c._arrays["b"] is m._arrays["b"]
-    assert not np.shares_memory(c["b"], m._arrays["b"])
-    with pytest.raises(ValueError, match="takes"):
-        c.adopt("a", np.ones((3, 2)))
-    c.publish()
-    assert not mine.flags.writeable
-    with pytest.raises(ValueError, match="read-only"):
-        c.adopt("a", np.zeros((3, 3)))
-    d = c.copy()
-    d.set_rows("a", EVERY, mine, adopt=True)  # read-only now: shared, not copied
-    assert d._arrays["a"] is mine and not np.shares_memory(d["a"], mine)
-
-
-def test_drive_takes_every_row_as_given_and_writes_other_rows():
-    prev = Messages.allocate(3, dict(COMMON_FIELDS))
-    out = TickOutput.idle(3, prev)
-    v, omega, target = np.ones(3), np.full(3, 2.0), np.zeros((3, 2))
-    out.drive(EVERY, (v, omega), target)
-    assert out.v is v and out.omega is omega and out.target is target
-    out = TickOutput.idle(3, prev)
-    out.drive(np.array([2]), (v[:1], omega[:1]))
-    np.testing.assert_array_equal(out.v, [0.0, 0.0, 1.0])
-    np.testing.assert_array_equal(out.omega, [0.0, 0.0, 2.0])
-    assert np.isnan(out.target).all()
+    m["a"] = np.ones((3, 3))
+    nxt = m.copy()  # publishes m
+    with pytest.raises(ValueError):
+        m["a"][0, 0] = 5.0
+    nxt.write("a", [1], [2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(m["a"], np.ones((3, 3)))  # what was sent stays sent
+    np.testing.assert_array_equal(nxt["a"][[0, 2]], np.ones((2, 3)))
+    np.testing.assert_array_equal(nxt["a"][1], [2.0, 2.0, 2.0])
+    assert np.isnan(nxt["b"]).all()  # never written: the initial value
 
 
 def test_team_publishes_its_messages_and_keeps_the_unwritten_fields():
@@ -136,7 +85,6 @@ def test_team_publishes_its_messages_and_keeps_the_unwritten_fields():
     ring = np.roll(np.eye(n), 1, axis=1) + np.roll(np.eye(n), -1, axis=1)
     codes = np.array([3, 1, 1, 2])
     pose = np.column_stack((np.cos(np.arange(n)), np.sin(np.arange(n)), np.arange(n) * 0.3))
-    conf0 = team.messages["conf"]
     sent = []
     for k in range(5):
         out = team.tick(k * 0.1, ring, codes, pose, np.zeros((n, 2)), make_reference(), k == 0)
@@ -144,8 +92,8 @@ def test_team_publishes_its_messages_and_keeps_the_unwritten_fields():
             assert not out.next[name].flags.writeable, name
         np.testing.assert_array_equal(out.next["hand"], hand_point(pose, 0.15))
         sent.append((out.next, out.next["vc"].copy()))
-    # Consensus robots never write the existence arrays: still the very first ones.
-    assert out.next["conf"] is conf0
+    # Consensus robots never write the existence arrays: still no values, no memory.
+    assert np.isnan(out.next["conf"]).all() and out.next["conf"].strides == (0, 0)
     assert np.isfinite(out.next["vc"]).all()
     # What each tick sent is unchanged by the ticks after it.
     for messages, vc in sent:
@@ -165,13 +113,7 @@ def test_neighbour_angle_sum_is_the_sum_over_heard_robots(n, p):
     expected = np.array(
         [sum(wrap_angle(theta[j] - own[i]) for j in js) for i, js in enumerate(heard)]
     )
-    rows = np.flatnonzero(rng.random(n) < 0.5)
-    np.testing.assert_allclose(inp.neighbour_angle_sum(EVERY, theta, own), expected, atol=1e-12)
-    got = inp.neighbour_angle_sum(rows, theta, own[rows])
-    np.testing.assert_allclose(got, expected[rows], atol=1e-12)
-    finite = np.nan_to_num(theta)
-    every = inp.neighbour_angle_sum(EVERY, finite, own, all_finite=True)
-    np.testing.assert_array_equal(every, inp.neighbour_angle_sum(EVERY, finite, own))
+    np.testing.assert_allclose(inp.topology.angle_sum(theta, own), expected, atol=1e-12)
 
 
 @pytest.mark.parametrize("missing", [0.0, 0.3])
@@ -181,48 +123,54 @@ def test_consensus_update_is_the_law_robot_by_robot(n, p, beta, missing):
     rng = np.random.default_rng(n + int(10 * missing))
     inp = tick_input(rng, n, random_graph(rng, n, p), missing=missing)
     expected = consensus_by_robot(inp, range(n), beta)
-    np.testing.assert_allclose(consensus_update(inp, EVERY, beta), expected, atol=1e-12)
+    np.testing.assert_allclose(consensus_update(inp, np.arange(n), beta), expected, atol=1e-12)
     rows = np.flatnonzero(rng.random(n) < 0.6)
     np.testing.assert_allclose(consensus_update(inp, rows, beta), expected[rows], atol=1e-12)
-    block = as_index(np.arange(2, n - 1))
-    assert isinstance(block, slice)
-    np.testing.assert_allclose(consensus_update(inp, block, beta), expected[block], atol=1e-12)
+    sparse = TickInput(
+        0, 0.0, sp.csr_array(inp.A), inp.codes, inp.pose, inp.velocity, inp.prev, inp.gains,
+        inp._reference,
+    )  # fmt: skip
+    np.testing.assert_array_equal(
+        consensus_update(sparse, rows, beta), consensus_update(inp, rows, beta)
+    )
 
 
-def test_track_slots_same_for_a_slice_an_index_array_and_missing_estimates():
+def slot_command_by_robot(inp: TickInput, i: int, vc_new: np.ndarray, delta: np.ndarray):
+    """(v, ω, target) of robot i tracking slot δ about its new estimate (§2.1.5)."""
+    g = inp.gains
+    x, y, th = vc_new
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    target = np.array([x, y]) + rot @ delta
+    rate = np.zeros(3)
+    if np.isfinite(inp.prev["vc"][i]).all():
+        rate = (vc_new - inp.prev["vc"][i]) / g.T
+        rate[2] = wrap_angle(vc_new[2] - inp.prev["vc"][i][2]) / g.T
+    ff = rate[:2] + rate[2] * np.array([[0.0, -1.0], [1.0, 0.0]]) @ rot @ delta
+    hand = hand_point(inp.pose[i : i + 1], g.hand_distance)[0]
+    u = ff - g.k_track * (hand - target)
+    c, s = np.cos(inp.pose[i, 2]), np.sin(inp.pose[i, 2])
+    v, w = c * u[0] + s * u[1], (c * u[1] - s * u[0]) / g.hand_distance
+    scale = 1.0 / max(abs(v) / g.max_speed, abs(w) / g.max_rot_speed, 1.0)
+    return v * scale, w * scale, target
+
+
+def test_track_slots_is_the_law_robot_by_robot_and_idle_without_estimate_or_slot():
     rng = np.random.default_rng(3)
     n = 6
-    inp = tick_input(rng, n, random_graph(rng, n, 0.5), missing=0.0)
-    offsets = Slots.of(circle_offsets(np.ones(n, bool), 1.0))
-    vc_new = inp.prev["vc"] + rng.normal(scale=0.01, size=(n, 3))
-    outs = []
-    for rows in (EVERY, np.arange(n), slice(0, n)):
-        out = TickOutput.idle(n, inp.prev)
-        track_slots(inp, out, rows, vc_new, offsets)
-        outs.append(out)
-    for out in outs[1:]:
-        np.testing.assert_array_equal(out.v, outs[0].v)
-        np.testing.assert_array_equal(out.omega, outs[0].omega)
-        np.testing.assert_array_equal(out.target, outs[0].target)
-    # Robots without an estimate stay idle; the others get what they get with the rest.
-    gap = vc_new.copy()
-    gap[[1, 4]] = np.nan
+    inp = tick_input(rng, n, random_graph(rng, n, 0.5), missing=0.3)
+    delta = circle_offsets(np.ones(n, bool), 1.0)
+    delta[4] = np.nan  # no slot
+    vc_new = np.nan_to_num(inp.prev["vc"]) + rng.normal(scale=0.01, size=(n, 3))
+    vc_new[1] = np.nan  # no estimate
     out = TickOutput.idle(n, inp.prev)
-    track_slots(inp, out, EVERY, gap, offsets)
-    keep = np.array([0, 2, 3, 5])
-    assert (out.v[[1, 4]] == 0).all() and np.isnan(out.target[[1, 4]]).all()
-    np.testing.assert_array_equal(out.v[keep], outs[0].v[keep])
-    np.testing.assert_array_equal(out.target[keep], outs[0].target[keep])
-    # Robots without a slot (a NaN offset) stay idle too, alone or beside missing estimates.
-    holes = circle_offsets(np.ones(n, bool), 1.0)
-    holes[[0, 4]] = np.nan
-    for vc, idle in ((vc_new, [0, 4]), (gap, [0, 1, 4])):
-        out = TickOutput.idle(n, inp.prev)
-        track_slots(inp, out, EVERY, vc, Slots.of(holes))
-        rest = np.setdiff1d(np.arange(n), idle)
-        assert (out.v[idle] == 0).all() and np.isnan(out.target[idle]).all()
-        np.testing.assert_array_equal(out.v[rest], outs[0].v[rest])
-        np.testing.assert_array_equal(out.target[rest], outs[0].target[rest])
+    track_slots(inp, out, np.arange(n), vc_new, delta)
+    for i in range(n):
+        if i in (1, 4):
+            assert out.v[i] == 0.0 and out.omega[i] == 0.0 and np.isnan(out.target[i]).all()
+            continue
+        v, w, target = slot_command_by_robot(inp, i, vc_new[i], delta[i])
+        np.testing.assert_allclose([out.v[i], out.omega[i]], [v, w], atol=1e-12)
+        np.testing.assert_allclose(out.target[i], target, atol=1e-12)
 
 
 def test_consensus_family_same_with_a_disconnected_robot_between():

@@ -1,24 +1,19 @@
-"""The cheap paths of codes 4-16 compute what the plain law says.
+"""Codes 4-16 compute what the plain law says, robot by robot.
 
-The families read their neighbours through the team's shared sums (`TickInput.heard`,
-`heard_of`, `neighbour_angle_sum`, `neighbour_sum_of`), keep their row groups in a plan,
-and build masks only when some robot has not published yet. These tests hold them to the
-laws written out robot by robot (docs/controllers.md), on random graphs with robots that
-have published nothing yet, and to themselves with a disconnected robot between the rows
-(index arrays instead of EVERY).
+The laws written out one robot at a time (docs/controllers.md), on random graphs with robots
+that have published nothing yet, and the families the same with a disconnected robot between
+their rows.
 """
 
 from __future__ import annotations
-
-from dataclasses import replace
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from controllers.angles import wrap_angle
 from controllers.attitude import AttitudeFamily
-from controllers.base import Gains, Messages, TickInput, TickOutput, Topology, wrap_angle
-from controllers.consensus import consensus_update
+from controllers.base import Gains, Messages, TickInput, TickOutput, Topology
 from controllers.dynamic_formation import (
     DynamicFormationFamily,
     _slot_offsets,
@@ -318,17 +313,6 @@ def test_existence_ignores_stored_zeros():
     np.testing.assert_array_equal(new, [[1.0, 0.0], [1.0, 1.0]])
 
 
-def test_neighbour_slots_are_each_robots_neighbours_in_order():
-    rng = np.random.default_rng(6)
-    a = random_graph(rng, 12, 0.3)
-    slots = Topology(a).neighbour_slots
-    got = [[] for _ in range(12)]
-    for hearing, kth in slots:
-        for i, j in zip(np.arange(12)[hearing], kth, strict=True):
-            got[i].append(int(j))
-    assert got == [np.flatnonzero(row).tolist() for row in a]
-
-
 def vector_consensus_by_robot(inp: TickInput, i: int, beta) -> np.ndarray:
     """Robot i's next shape estimate by the P-like / PD-like rule of codes 12-13."""
     g, shape, before = inp.gains, inp.prev["shape"], inp.prev["shape_prev"]
@@ -365,35 +349,6 @@ def test_slot_offsets_are_each_robots_slot_on_its_own_ellipse():
     np.testing.assert_array_equal(got[1], ellipse_slots(2.0, 1.0, 4, 4, 0.3)[2])
     assert np.isnan(got[2]).all()
     np.testing.assert_array_equal(got[3], ellipse_slots(1.0, 1.0, 2, 3, 0.0)[1])  # round half even
-
-
-def test_code_12_gain_without_rebuilding_the_tick():
-    rng = np.random.default_rng(8)
-    inp = random_tick(rng, 8, random_graph(rng, 8, 0.5), [12] * 8, 0.25)
-    gains = replace(inp.gains, gamma=8.0)
-    twin = inp.with_gains(gains)
-    assert twin.gains.gamma == 8.0 and inp.gains.gamma == 5.0
-    assert twin.hand is inp.hand and twin._memo is inp._memo
-    rows = np.arange(8)
-    rebuilt = replace(inp, gains=gains)
-    np.testing.assert_array_equal(
-        consensus_update(twin, rows, None), consensus_update(rebuilt, rows, None)
-    )
-    np.testing.assert_array_equal(
-        vector_consensus(twin, rows, "shape", "shape_prev", None),
-        vector_consensus(rebuilt, rows, "shape", "shape_prev", None),
-    )
-    with pytest.raises(ValueError, match="hand distance"):
-        inp.with_gains(replace(gains, hand_distance=0.2))
-
-
-def test_heard_of_a_field_is_heard():
-    rng = np.random.default_rng(9)
-    inp = random_tick(rng, 10, random_graph(rng, 10, 0.4), [1] * 10, 0.3)
-    a, b = inp.heard("vc"), inp.heard_of(inp.prev["vc"])
-    assert a.all_finite == b.all_finite
-    for x, y in zip(a[1:], b[1:], strict=True):
-        np.testing.assert_array_equal(x, y)
 
 
 # --- every family: the same with a disconnected robot between its rows ---------------------
