@@ -1,4 +1,4 @@
-"""Issue 3 benchmark: formation placement, exact vs the thesis's method; controller cost vs N.
+"""Formation placement, exact against the thesis's method; controller cost per family vs N.
 
 Run: python bench/bench_formation.py [--quick]
 
@@ -6,28 +6,16 @@ Run: python bench/bench_formation.py [--quick]
    `controllers.ellipse.ellipse_points` against a faithful re-implementation of the thesis's
    method (Ramanujan I perimeter, arc length by Simpson's rule with 20 panels, bisection on t
    until |s − s*| < 0.01 m, sequential from the previous point), for team sizes 5..50 and
-   aspect ratios a/b = 1..10 (a = 2 m). Errors of both are measured with the exact arc length.
-   Target: exact error <= 1e-9 of the perimeter and >= 20x faster.
-   The exact method (targets reduced to the first quarter, a start from closed-form Jacobi
-   nodes, one scalar ellipeinc evaluation per target and a fourth-order inverse-Taylor step; see
-   `controllers/ellipse.py` and `controllers/ellipse_quarter.py`, compiled by the install: the
-   first line printed says whether it is) is timed
-   - cold: `ellipse_points_uncached`, computed afresh as during a ramp of a, b or shift, when
-     the parameters change every tick; only the shift = 0 layout of m (which targets mirror
-     which: integers, no geometry) is cached, as m does not change during a ramp;
-   - first: the same with that layout cache cleared too, nothing cached at all;
-   - shift: cold with shift = 0.37 m, where no mirror symmetry is left (m/2 solves for even m,
-     m for odd; the thesis method takes no shift, its time is the same either way);
-   - cached: a hit of `ellipse_points`, cached per (a, b, m, shift): like the thesis, the
-     slots are recomputed only when the parameters change.
-   Exact times are the best of 7 means over 20 calls, the thesis's the best of 7 calls
-   (best of 2 before: its 0.1-1.4 ms varied by 30 % from run to run).
+   aspect ratios a/b = 1..10 (a = 2 m), with shift 0 and 0.37 m. Errors of both are measured
+   with the exact arc length. Exact times are the best of 7 means over 20 calls, the thesis's
+   the best of 7 calls.
 2. Controller cost per tick for the whole team against N, on an undirected ring with a leader
    (robot 1): the time of the family's `step` alone (the test loop around it, which builds the
    topology and integrates the robots, is not counted), the median over 30 ticks after a
    warm-up of N/2 + 40 ticks (when every robot has heard the leader), best of 3 runs. Codes 4
    (behind a code-3 leader, whose consensus step is not counted), 6/7, 8/9 and 10/11
    (attitude, `attitude_target` "robot"), 8/9 with "formation", 13/14 and 15/16.
+   (`bench/bench_team.py` times the whole `Team.tick` of codes 1-3 up to N = 10 000.)
 """
 
 from __future__ import annotations
@@ -42,13 +30,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from controllers import ellipse, ellipse_quarter  # noqa: E402
-from controllers.ellipse import (  # noqa: E402
-    arc_length,
-    ellipse_points,
-    ellipse_points_uncached,
-    perimeter,
-)
+from controllers.ellipse import arc_length, ellipse_points, perimeter  # noqa: E402
 
 
 # --- the thesis's method, re-implemented ------------------------------------------------
@@ -131,12 +113,6 @@ def timeit(fn, repeat: int, number: int = 1) -> float:
 SHIFT = 0.37  # m, for the shifted column
 
 
-def first_call(a: float, b: float, m: int) -> None:
-    """`ellipse_points_uncached` with nothing cached, not even the shift = 0 layout of m."""
-    ellipse._symmetric_layout.cache_clear()
-    ellipse_points_uncached(a, b, m)
-
-
 def placement_table(sizes, ratios, repeat: int) -> list[dict]:
     """One row per (N, a/b): times in seconds, errors over the perimeter, and the mean
     bisection iterations per point of the thesis method."""
@@ -147,20 +123,15 @@ def placement_table(sizes, ratios, repeat: int) -> list[dict]:
         for r in ratios:
             b = a / r
             row = {"N": m, "ratio": r}
-            row["cold"] = timeit(
-                lambda a=a, b=b, m=m: ellipse_points_uncached(a, b, m), repeat, calls
-            )
-            row["first"] = timeit(lambda a=a, b=b, m=m: first_call(a, b, m), repeat, calls)
+            row["cold"] = timeit(lambda a=a, b=b, m=m: ellipse_points(a, b, m), repeat, calls)
             row["shift"] = timeit(
-                lambda a=a, b=b, m=m: ellipse_points_uncached(a, b, m, SHIFT), repeat, calls
+                lambda a=a, b=b, m=m: ellipse_points(a, b, m, SHIFT), repeat, calls
             )
-            ellipse_points(a, b, m)
-            row["hit"] = timeit(lambda a=a, b=b, m=m: ellipse_points(a, b, m), repeat, calls)
             ITERATIONS.clear()
             row["thesis"] = timeit(lambda a=a, b=b, m=m: thesis_points(a, b, m), repeat)
             row["iters"] = float(np.mean(ITERATIONS))
-            row["err"] = arc_error(ellipse_points_uncached(a, b, m), a, b, m)
-            row["err_shift"] = arc_error(ellipse_points_uncached(a, b, m, SHIFT), a, b, m, SHIFT)
+            row["err"] = arc_error(ellipse_points(a, b, m), a, b, m)
+            row["err_shift"] = arc_error(ellipse_points(a, b, m, SHIFT), a, b, m, SHIFT)
             row["err_thesis"] = arc_error(thesis_points(a, b, m), a, b, m)
             rows.append(row)
     return rows
@@ -173,35 +144,26 @@ def spread(key: str, rows: list[dict]) -> str:
 
 
 def print_placement(rows: list[dict]) -> None:
-    form = "compiled" if ellipse_quarter.COMPILED else "UNCOMPILED (no C compiler at install?)"
-    print(f"placement: a = 2 m, b = a / ratio (see the docstring for the columns); solver {form}")
+    print("placement: a = 2 m, b = a / ratio; exact (shift 0, shift 0.37 m) and thesis, µs")
     print(
-        f"{'N':>3} {'a/b':>4} {'cold us':>8} {'first us':>9} {'shift us':>9} {'cached us':>9} "
-        f"{'thesis us':>10} {'cold x':>7} {'shift x':>8} {'cached x':>9} {'exact err/P':>12} "
-        f"{'shift err/P':>12} {'thesis err/P':>13} {'bisect':>6}"
+        f"{'N':>3} {'a/b':>4} {'exact us':>9} {'shift us':>9} {'thesis us':>10} {'exact x':>8} "
+        f"{'exact err/P':>12} {'shift err/P':>12} {'thesis err/P':>13} {'bisect':>6}"
     )
     for w in rows:
         tt = w["thesis"]
         print(
-            f"{w['N']:>3} {w['ratio']:>4} {w['cold'] * 1e6:>8.2f} {w['first'] * 1e6:>9.2f} "
-            f"{w['shift'] * 1e6:>9.2f} {w['hit'] * 1e6:>9.2f} {tt * 1e6:>10.0f} "
-            f"{tt / w['cold']:>6.1f}x {tt / w['shift']:>7.1f}x {tt / w['hit']:>8.0f}x "
-            f"{w['err']:>12.2e} {w['err_shift']:>12.2e} {w['err_thesis']:>13.2e} {w['iters']:>6.1f}"
+            f"{w['N']:>3} {w['ratio']:>4} {w['cold'] * 1e6:>9.1f} {w['shift'] * 1e6:>9.1f} "
+            f"{tt * 1e6:>10.0f} {tt / w['cold']:>7.1f}x {w['err']:>12.2e} "
+            f"{w['err_shift']:>12.2e} {w['err_thesis']:>13.2e} {w['iters']:>6.1f}"
         )
     print(
         f"exact: worst error {max(w['err'] for w in rows):.2e} of the perimeter, shifted "
-        f"{max(w['err_shift'] for w in rows):.2e} (target <= 1e-9)"
+        f"{max(w['err_shift'] for w in rows):.2e}"
     )
-    print("speed-up over the thesis method (target >= 20x), smallest / median over a/b:")
+    print("speed-up over the thesis method, smallest / median over a/b:")
     for m in sorted({w["N"] for w in rows}):
         per = [w for w in rows if w["N"] == m]
-        ell = [w for w in per if w["ratio"] != 1]
-        line = f"  N = {m:>2}: cold {spread('cold', per)}"
-        if ell:
-            line += f" (ellipses only {spread('cold', ell)})"
-        line += f", first {spread('first', per)}, shift {spread('shift', per)}"
-        print(line)
-    print(f"  cached: smallest {min(w['thesis'] / w['hit'] for w in rows):.0f}x")
+        print(f"  N = {m:>2}: exact {spread('cold', per)}, shift {spread('shift', per)}")
 
 
 COST_CASES = (

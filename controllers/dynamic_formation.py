@@ -35,27 +35,17 @@ by 0.6 per tick), `k_track`, `extra["df_beta"]` (PD weight β, default 1 − Tγ
 from __future__ import annotations
 
 from dataclasses import replace
-from functools import lru_cache
 
 import numpy as np
 
 from controllers.base import ControllerFamily, FieldSpec, TickInput, TickOutput, finite_rows
 from controllers.consensus import consensus_update
-from controllers.ellipse import ellipse_slots
+from controllers.ellipse import slots
 from controllers.existence import EPSILON, LOWER, UPPER, existence_step, rank_and_count
 from controllers.handpoint import hand_command, rotate
 
 SIMPLE_TGAMMA = 0.8
 """Default Tγ of the simple follower (code 12): `extra["df_gamma_simple"]` = γ overrides."""
-
-
-@lru_cache(maxsize=256)
-def _slots(a: float, b: float, poe: int, n: int, shift: float) -> np.ndarray:
-    """`ellipse_slots`, kept while the shape holds (each robot asks for its own every tick,
-    and a placement costs tens of µs)."""
-    slots = ellipse_slots(a, b, poe, n, shift)
-    slots.flags.writeable = False
-    return slots
 
 
 def vector_consensus(
@@ -94,6 +84,11 @@ class DynamicFormationFamily(ControllerFamily):
         "slot": FieldSpec((2,)),
     }
 
+    def __init__(self) -> None:
+        self._placed: tuple[bytes, np.ndarray] | None = None
+        """The last placement: the slots of the last shapes, ranks and counts (they hold
+        while no parameter ramps, and a placement costs ~100 µs)."""
+
     def step(self, rows: np.ndarray, inp: TickInput, out: TickOutput) -> None:
         rank, count = _existence(inp, out, rows)
         vc_new, shape_new = _coordination(inp, rows)
@@ -101,7 +96,10 @@ class DynamicFormationFamily(ControllerFamily):
         out.next.write("vc", rows, vc_new)
         out.next.write("shape_prev", rows, inp.prev["shape"][rows])
         out.next.write("shape", rows, shape_new)
-        _track(inp, out, rows, vc_new, _slot_offsets(shape_new, rank, count))
+        key = shape_new.tobytes() + rank.tobytes() + count.tobytes()
+        if self._placed is None or self._placed[0] != key:
+            self._placed = (key, _slot_offsets(shape_new, rank, count))
+        _track(inp, out, rows, vc_new, self._placed[1])
 
 
 def _existence(inp: TickInput, out: TickOutput, rows: np.ndarray):
@@ -141,10 +139,10 @@ def _coordination(inp: TickInput, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
     # on every graph, for Tγ < 1 (worst mode 1 − 2Tγ, bipartite), so code 12 runs at
     # Tγ = 0.8.
     gamma12 = float(ex.get("df_gamma_simple", SIMPLE_TGAMMA / g.T))
-    simple = replace(inp, gains=replace(g, gamma=gamma12))
-    for code, cin, b in ((12, simple, None), (13, inp, beta)):
+    for code, b in ((12, None), (13, beta)):
         mine = codes == code
         if mine.any():
+            cin = replace(inp, gains=replace(g, gamma=gamma12)) if code == 12 else inp
             vc_new[mine] = consensus_update(cin, rows[mine], b)
             shape_new[mine] = vector_consensus(cin, rows[mine], "shape", "shape_prev", b)
     return vc_new, shape_new
@@ -152,12 +150,13 @@ def _coordination(inp: TickInput, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 def _slot_offsets(shape: np.ndarray, rank: np.ndarray, count: np.ndarray) -> np.ndarray:
     """Step 3: each row's slot (m) about its estimate, rank r of count n on the ellipse of
-    its own shape estimate (NaN while it has none)."""
-    slots = np.full((len(shape), 2), np.nan)
-    for k in np.flatnonzero(finite_rows(shape)):
-        a, b, poe, shift = shape[k].tolist()
-        slots[k] = _slots(abs(a), abs(b), round(poe), int(count[k]), shift)[rank[k]]
-    return slots
+    its own shape estimate (NaN while it has none): all rows in one placement."""
+    offsets = np.full((len(shape), 2), np.nan)
+    ok = finite_rows(shape)
+    if ok.any():
+        a, b, poe, shift = shape[ok].T
+        offsets[ok] = slots(np.abs(a), np.abs(b), np.round(poe), count[ok], shift, rank[ok])
+    return offsets
 
 
 def _track(inp: TickInput, out: TickOutput, rows, vc_new, offsets) -> None:
