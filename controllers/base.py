@@ -34,7 +34,7 @@ LEADER_CODES = frozenset({3, 7, 9, 11, 14, 16})
 """Codes whose robots receive the path planner's data (table B.1)."""
 
 IS_LEADER = np.isin(np.arange(17), tuple(LEADER_CODES))
-"""IS_LEADER[code]: whether a code is a leader code (a look-up, where `np.isin` costs ~10 µs)."""
+"""IS_LEADER[code]: whether a code is a leader code (a table look-up, cheaper than `np.isin`)."""
 
 CODE_NAMES = {
     0: "no connection",
@@ -206,7 +206,7 @@ class Topology:
         self.edges = (np.repeat(np.arange(self.n), degree), a.indices.astype(np.intp))
         """(i, j) index arrays of every delivered message j → i."""
         self._product = a.toarray() if self.n <= DENSE_BELOW else a
-        """A for products: dense for small teams (a sparse product costs ~5 µs of overhead)."""
+        """A for products: dense for small teams, where a sparse product's overhead dominates."""
 
     def sum(self, values: np.ndarray) -> np.ndarray:
         """Σ_j a_ij values_j for every robot i (values: one row per robot, any shape)."""

@@ -87,7 +87,7 @@ class DynamicFormationFamily(ControllerFamily):
     def __init__(self) -> None:
         self._placed: tuple[bytes, np.ndarray] | None = None
         """The last placement: the slots of the last shapes, ranks and counts (they hold
-        while no parameter ramps, and a placement costs ~100 µs)."""
+        while no parameter ramps; a placement is the costliest step of the family)."""
 
     def step(self, rows: np.ndarray, inp: TickInput, out: TickOutput) -> None:
         rank, count = _existence(inp, out, rows)

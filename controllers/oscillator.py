@@ -64,7 +64,8 @@ from controllers.handpoint import hand_command
 @lru_cache(maxsize=1024)
 def exact_step_matrix(alpha: float, c: float, T: float) -> np.ndarray:
     """2x4 map [ξ_i, ζ_i, ξ̄, ζ̄][k] -> [ξ_i, ζ_i][k+1] of the exact discretisation (α in
-    s⁻², c in s⁻¹, T in s). Cached: α and c hold for a stage, and expm costs ~50 µs."""
+    s⁻², c in s⁻¹, T in s). Cached: α and c hold for a stage, and expm costs more than the
+    rest of a tick."""
     m = np.array(
         [[0.0, 1.0, 0.0, 0.0], [-alpha, -c, 0.0, c], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -alpha, 0.0]]
     )
