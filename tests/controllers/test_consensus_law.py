@@ -218,3 +218,25 @@ def test_every_family_field_is_published():
         True,
     )
     assert all(name in out.next for name in fields)
+
+
+def test_a_sparse_ring_of_3000_robots_hears_the_leader_one_hop_per_tick():
+    """The chapter 2 team at swarm size: a sparse ring, no N x N array anywhere."""
+    n = 3000
+    i = np.arange(n)
+    ring = sp.csr_array(
+        (np.ones(2 * n), (np.concatenate((i, i)), np.concatenate(((i + 1) % n, (i - 1) % n)))),
+        shape=(n, n),
+    )
+    team = Team(n, Gains())
+    codes = np.ones(n, dtype=int)
+    codes[0] = 3
+    pose = np.column_stack((np.cos(i), np.sin(i), np.zeros(n)))
+    for k in range(4):
+        out = team.tick(k * 0.1, ring, codes, pose, np.zeros((n, 2)), make_reference(), k == 0)
+        hops = np.minimum(i, n - i)  # ring distance from the leader
+        informed = np.isfinite(out.next["vc"][:, 0])
+        np.testing.assert_array_equal(informed, hops <= k)
+    assert out.next["conf"].strides == (0, 0)  # never written: a broadcast, no memory
+    moving = informed & (hops > 0)
+    assert (out.v[moving] != 0).all() and (out.v[~informed] == 0).all()
