@@ -60,3 +60,22 @@ def test_pd_like_unstable_on_undirected_chain():
     assert pd_spectral_radius(m, codes, 0.1) > 1.0
     assert pd_spectral_radius(m, codes, 0.1, beta=0.9) < 1.0
     assert any("unstable" in x for x in validate_stage(m, codes, gamma_T=0.1))
+
+
+def test_sparse_stage_of_10000_robots():
+    """A directed ring from the leader: every robot reached; cut one link, the rest are not."""
+    import scipy.sparse as sp
+
+    n = 10_000
+    i = np.arange(1, n)
+    ring = sp.csr_array((np.ones(n - 1), (i, i - 1)), shape=(n, n))  # i hears i - 1
+    codes = np.ones(n, dtype=int)
+    codes[0] = 3
+    assert validate_stage(ring, codes, gamma_T=0.5) == []
+    cut = ring.tolil()
+    cut[5000, 4999] = 0
+    w = validate_stage(cut.tocsr(), codes, gamma_T=0.5)
+    assert len(w) == 1 and "robots 5001, 5002," in w[0] and "(5000 robots)" in w[0]
+    leaderless = validate_stage(ring, np.full(n, 5))
+    assert leaderless == []  # robot 1 reaches everyone
+    assert validate_stage(cut.tocsr(), np.full(n, 5)) != []
