@@ -50,13 +50,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import expm
 
-from controllers.base import (
-    ControllerFamily,
-    FieldSpec,
-    TickInput,
-    TickOutput,
-    finite_rows,
-)
+from controllers.base import ControllerFamily, FieldSpec, TickInput, TickOutput, at, finite_rows
 from controllers.formation import circle_offsets
 from controllers.handpoint import hand_command
 
@@ -87,8 +81,9 @@ def oscillator_step(
     """One step for (n, 2) states: own (ξ, ζ) (m, m/s), heard mean (ξ̄, ζ̄), coupling c (s⁻¹)
     and α (s⁻²), (n, 2) each; the mean counts only where c > 0."""
     xi, zeta = np.asarray(xi, dtype=float), np.asarray(zeta, dtype=float)
-    c = np.broadcast_to(np.asarray(c, dtype=float), xi.shape)
-    alpha = np.broadcast_to(np.asarray(alpha, dtype=float), xi.shape)
+    c, alpha = np.asarray(c, dtype=float), np.asarray(alpha, dtype=float)
+    if c.shape != xi.shape or alpha.shape != xi.shape:
+        c, alpha = np.broadcast_to(c, xi.shape), np.broadcast_to(alpha, xi.shape)
     coupled = c > 0
     xi_bar, zeta_bar = np.where(coupled, xi_bar, 0.0), np.where(coupled, zeta_bar, 0.0)
     if method == "zoh":  # eqs. 4.14-4.15
@@ -137,41 +132,45 @@ class OscillatorFamily(ControllerFamily):
 
     def step(self, rows: np.ndarray, inp: TickInput, out: TickOutput) -> None:
         g, ex = inp.gains, inp.gains.extra
-        lead = inp.codes[rows] == 16
+        lead = at(inp.codes, rows) == 16
         ref = inp.reference(rows[lead]) if lead.any() else None
         # α: leaders' from the planner, followers' the mean of what they hear (or, hearing
         # none, their own last one). Robots that know no α yet stand still.
         total, count = inp.topology.heard(inp.delivered["osc_alpha"])
-        count = count[rows][:, None]
-        alpha = np.where(count > 0, total[rows] / np.maximum(count, 1.0), np.nan)
+        count = at(count, rows)[:, None]
+        alpha = np.where(count > 0, at(total, rows) / np.maximum(count, 1.0), np.nan)
         alone = (count[:, 0] == 0) & ~lead
-        alpha[alone] = inp.prev["osc_alpha"][rows][alone]
+        if alone.any():
+            alpha[alone] = inp.prev["osc_alpha"][rows][alone]
         if ref is not None:
             alpha[lead] = ref.alpha
         out.next.write("osc_alpha", rows, alpha)
         active = finite_rows(alpha)
-        r, alpha, lead = rows[active], alpha[active], lead[active]
+        r = rows
+        if not active.all():
+            r, alpha, lead = rows[active], alpha[active], lead[active]
         # Oscillator coordinates: hand point minus the robot's offset δ_i (world frame).
-        hand = inp.hand[r]
         spacing = float(ex.get("oscillator_spacing", 0.0))
         delta = np.zeros((len(r), 2))
         if spacing > 0:
             delta = np.nan_to_num(circle_offsets(inp.codes != 0, spacing))[r]
-        hand = hand - delta
+        hand = at(inp.hand, r) - delta
         # Own state; a new oscillator starts at the hand point, at rest.
-        xi, zeta = inp.prev["xi"][r].copy(), inp.prev["zeta"][r].copy()
+        xi, zeta = at(inp.prev["xi"], r), at(inp.prev["zeta"], r)
         fresh = ~(finite_rows(xi) & finite_rows(zeta))
-        xi[fresh], zeta[fresh] = hand[fresh], 0.0
+        if fresh.any():
+            xi = np.where(fresh[:, None], hand, xi)
+            zeta = np.where(fresh[:, None], 0.0, zeta)
         # What each robot hears (ξ_j, ζ_j side by side: x, y, x, y) from the neighbours
         # that have an oscillator, weighted by β, plus β_0 b_i (ξ_0, ζ_0) for the leader.
-        beta = np.tile(default_beta(alpha, ex), 2)
+        beta = default_beta(alpha, ex)
+        beta = np.hstack((beta, beta))
         beta0 = beta
         if "oscillator_leader_gain" in ex:
             beta0 = np.full_like(beta, float(ex["oscillator_leader_gain"]))
-        heard = np.hstack((inp.delivered["xi"], inp.delivered["zeta"]))
-        total, count = inp.topology.heard(heard)
-        w = beta * total[r]
-        c = beta * count[r][:, None]
+        total, count = inp.topology.heard(np.hstack((inp.delivered["xi"], inp.delivered["zeta"])))
+        w = beta * at(total, r)
+        c = beta * at(count, r)[:, None]
         if ref is not None:
             w[lead] += beta0[lead] * ref.oscillator
             c[lead] += beta0[lead]
@@ -182,7 +181,7 @@ class OscillatorFamily(ControllerFamily):
         )
         # Hand-point feedback (eqs. 4.12-4.13): u = Δξ/T − k_f (h − ξ).
         u = (xi_new - xi) / g.T - g.k_track * (hand - xi)
-        theta = inp.pose[r, 2]
+        theta = at(inp.pose, r)[:, 2]
         command = hand_command(
             np.cos(theta), np.sin(theta), u[:, 0], u[:, 1], g.hand_distance, g.max_speed,
             g.max_rot_speed,
