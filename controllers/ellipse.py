@@ -49,7 +49,9 @@ def _ellipe_inc(phi: np.ndarray, m: np.ndarray, complete: np.ndarray) -> np.ndar
     s, c = np.sin(phi), np.cos(phi)
     x, y = c * c, 1.0 - m * s * s
     part = s * elliprf(x, y, 1.0) - (m / 3.0) * s**3 * elliprd(x, y, 1.0)
-    return 2.0 * turns * complete + np.where(m == 1.0, s, part)
+    if np.any(m == 1.0):
+        part = np.where(m == 1.0, s, part)
+    return 2.0 * turns * complete + part
 
 
 class _Arc:
@@ -66,6 +68,8 @@ class _Arc:
         self.perimeter = 4.0 * self.big * self.complete
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
+        if np.all(self.a_major):  # the usual formation, wider than deep
+            return self.big * (self.complete - _ellipe_inc(np.pi / 2 - t, self.m, self.complete))
         phi = np.where(self.a_major, np.pi / 2 - t, t)
         e = _ellipe_inc(phi, self.m, self.complete)
         return self.big * np.where(self.a_major, self.complete - e, e)
