@@ -1,7 +1,7 @@
 """Exact equal-arc placement of formation slots on an ellipse (thesis §3.3.2, control-laws §6).
 
 The formation of codes 12-14 is described by four numbers: the semi-axes a (along the virtual
-centre's heading) and b, the number of positions on the ellipse poe, and shift, an arc
+centre's heading) and b (m), the number of positions on the ellipse poe, and shift, an arc
 distance (m) that slides the positions along the ellipse. With n robots:
 
 - m = min(poe, n) robots sit on the ellipse at equal arc-length spacing P/m, P the perimeter;
@@ -15,170 +15,182 @@ distance (m) that slides the positions along the ellipse. With n robots:
   on the major axis from the one point to the opposite vertex.
 
 Slots are numbered ellipse points first, in arc order from the start, then chord points chord
-by chord. Arc length is exact: with x = a cos t, y = b sin t,
+by chord. The thesis approximated the perimeter (Ramanujan) and bisected a Simpson integral to
+±1 cm; here arc length is exact. With x = a cos t, y = b sin t,
 
-    a >= b:  s(t) = a [E(m) - E(pi/2 - t | m)],  m = 1 - b²/a²
-    a <  b:  s(t) = b E(t | m'),                  m' = 1 - a²/b²
+    a >= b:  s(t) = a [E(m) − E(π/2 − t | m)],  m = 1 − b²/a²
+    a <  b:  s(t) = b E(t | m),                 m = 1 − a²/b²
 
-with scipy's `ellipeinc(phi, m)` / `ellipe(m)`, which take the PARAMETER m = k² (not the
-modulus k). Perimeter P = 4 max(a, b) E(m).
-
-Inverting s(t). A fresh placement runs every tick while a, b or shift ramp, and at 5-50 points
-its cost is per-call overhead, not the elliptic integrals, so the inversion is built to need ONE
-`ellipeinc` evaluation per target:
-
-1. Symmetry (here). Every target is reduced to the first quarter and to the standard problem
-   E(φ | m) = z E(m), φ in [0, π/2], z in [0, 1] (φ = π/2 − t for a >= b, φ = t for a < b),
-   and mapped back by t, π − t, π + t, 2π − t. With shift = 0 the targets are the exact
-   fractions (2k + o)/2m of the perimeter, reduced in integers, so mirror images share one
-   solve (2 solves at m = 5, 12 at m = 50) and the vertices (z = 0, 1) need none; with a
-   shift and even m the point t + π still shares the solve of t (m/2 solves).
-2. The quarter problem (`controllers.ellipse_quarter`, compiled by Cython when installed): a
-   start from closed-form Jacobi nodes, one exact evaluation and a fourth-order inverse-Taylor
-   step accepted by an a-priori bound, and a bracketed finish for flat ellipses.
-
-scipy's `ellipeinc` returns values off by 0.13-0.5 at single floats next to some Jacobi points
-(scipy gh-19498): the quarter solver keeps clear of them; `arc_length` calls it directly and
-inherits them.
+E(φ | m) the incomplete elliptic integral of the second kind in the PARAMETER m = k², computed
+from Carlson's symmetric forms (`scipy.special.elliprf`, `elliprd`) rather than `ellipeinc`,
+which is off by up to 0.5 at some single arguments (scipy gh-19498). P = 4 max(a, b) E(m).
+Positions solve s(t) = s* by Newton's method kept inside a bisection bracket, all targets at
+once: a few iterations to 1e-13 P, and b → 0 (where ds/dt vanishes at the vertices) still
+converges through the bisection.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
-from math import isfinite, pi
-
 import numpy as np
-from scipy.special import cython_special, ellipe, ellipeinc
-
-from controllers import ellipse_quarter
-
-# The scalar form of scipy's cephes ellipe (identical values): a scalar ufunc call costs
-# ~0.7 µs of dispatch, this ~0.1 µs.
-_ellipe = cython_special.ellipe
+from scipy.special import ellipe, elliprd, elliprf
 
 TWO_PI = 2.0 * np.pi
-HALF_PI = 0.5 * pi
+
+START_NODES = np.linspace(0.0, TWO_PI, 17)
+"""t of the table of s(t) that starts the inversion (rad, every π/8)."""
+
+
+def _ellipe_inc(phi: np.ndarray, m: np.ndarray, complete: np.ndarray) -> np.ndarray:
+    """E(φ | m) for any real φ (rad), 0 <= m <= 1, `complete` = E(m): Carlson's form on
+    φ reduced to [−π/2, π/2], plus 2E(m) per half turn (E(φ + π) = E(φ) + 2E(m)); for
+    m = 1 (a segment) E(φ | 1) = sin φ on the reduced range."""
+    turns = np.round(phi / np.pi)
+    phi = phi - turns * np.pi
+    s, c = np.sin(phi), np.cos(phi)
+    x, y = c * c, 1.0 - m * s * s
+    part = s * elliprf(x, y, 1.0) - (m / 3.0) * s**3 * elliprd(x, y, 1.0)
+    if np.any(m == 1.0):
+        part = np.where(m == 1.0, s, part)
+    return 2.0 * turns * complete + part
+
+
+class _Arc:
+    """s(t) (m) of ellipses with semi-axes |a|, |b| > 0 (arrays that broadcast together),
+    their constants computed once."""
+
+    def __init__(self, a: np.ndarray, b: np.ndarray):
+        a, b = np.abs(a), np.abs(b)
+        self.big = np.maximum(a, b)
+        r = np.minimum(a, b) / self.big
+        self.m = 1.0 - r * r
+        self.a_major = a >= b
+        self.complete = ellipe(self.m)
+        self.perimeter = 4.0 * self.big * self.complete
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        if np.all(self.a_major):  # the usual formation, wider than deep
+            return self.big * (self.complete - _ellipe_inc(np.pi / 2 - t, self.m, self.complete))
+        phi = np.where(self.a_major, np.pi / 2 - t, t)
+        e = _ellipe_inc(phi, self.m, self.complete)
+        return self.big * np.where(self.a_major, self.complete - e, e)
 
 
 def perimeter(a: float, b: float) -> float:
-    """Exact perimeter of the ellipse with semi-axes a, b >= 0."""
-    a, b = abs(float(a)), abs(float(b))
-    big, small = max(a, b), min(a, b)
-    if big == 0.0:
-        return 0.0
-    r = small / big
-    return 4.0 * big * _ellipe(1.0 - r * r)
+    """Exact perimeter (m) of the ellipse with semi-axes a, b (m)."""
+    return float(_Arc(a, b).perimeter) if max(abs(a), abs(b)) > 0.0 else 0.0
 
 
 def arc_length(t: np.ndarray, a: float, b: float) -> np.ndarray:
-    """Arc length from the +x vertex to parametric angle t (counter-clockwise), any real t."""
+    """Arc length (m) from the +x vertex to parametric angle t (rad), counter-clockwise,
+    for any real t."""
     t = np.asarray(t, dtype=float)
-    a, b = abs(float(a)), abs(float(b))
-    if max(a, b) == 0.0:
+    if max(abs(a), abs(b)) == 0.0:
         return np.zeros_like(t)
-    if a >= b:
-        r = b / a
-        m = 1.0 - r * r  # as `perimeter` and `ellipse_quarter.Quarter` round it
-        return a * (ellipe(m) - ellipeinc(np.pi / 2 - t, m))
-    r = a / b
-    m = 1.0 - r * r
-    return b * ellipeinc(t, m)
+    with np.errstate(invalid="ignore"):
+        return _Arc(a, b)(t)
 
 
-# --- arc targets <-> quarter problems ------------------------------------------------------
-@lru_cache(maxsize=256)
-def _symmetric_layout(
-    m: int, a_major: bool
-) -> tuple[tuple[float, ...], tuple[int, ...], tuple[int, ...]]:
-    """`ellipse_quarter.symmetric_layout`, cached: it depends on m alone, not on a or b, so a
-    placement for new a, b still solves every target."""
-    return ellipse_quarter.symmetric_layout(m, a_major)
+def angle_at_arc(s: np.ndarray, a, b, tol: float = 1e-13) -> np.ndarray:
+    """Parametric angles t in [0, 2π) (rad) with arc_length(t) = s mod P, to |Δs| <= tol·P.
+
+    a and b may be arrays too (an ellipse per target, broadcast with s). Starts from a table
+    of s(t) (linear interpolation between the two nodes around each target), then Newton's
+    method inside that bracket, bisecting wherever a step leaves it: about four evaluations
+    of s(t) for all targets at once. Non-finite a or b gives NaN, a = b = 0 gives 0.
+    """
+    s, a, b = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (s, a, b)))
+    t = np.zeros(s.shape)
+    ok = np.isfinite(a) & np.isfinite(b) & (np.maximum(np.abs(a), np.abs(b)) > 0.0)
+    if ok.any():
+        t[ok] = _invert(s[ok], a[ok], b[ok], tol)
+    t[~(np.isfinite(a) & np.isfinite(b))] = np.nan
+    return t
 
 
-def angle_at_arc(s: np.ndarray, a: float, b: float, tol: float = 1e-14) -> np.ndarray:
-    """Parametric angles t in [0, 2π) with arc_length(t) = s mod P, to |Δs| <= tol·P.
-
-    Each s is reduced to the first quarter (see the module docstring), one reduced target
-    per element (about 1 µs each compiled: meant for formation sizes, not for large arrays)."""
-    a, b = abs(float(a)), abs(float(b))
-    s = np.asarray(s, dtype=float)
-    if not (isfinite(a) and isfinite(b)):
-        return np.full_like(s, np.nan)
-    if max(a, b) == 0.0:
-        return np.zeros_like(s)
-    quarter = ellipse_quarter.Quarter(a, b)
-    p = 4.0 * quarter.big * quarter.eq  # the perimeter, from the quarter's E(m)
-    with np.errstate(invalid="ignore"):  # s = ±inf: NaN, as before
-        fractions = (np.mod(s, p).ravel() / p).tolist()
-    reduced = [quarter.reduce(f) for f in fractions]
-    phis = quarter.angles([z for _, z in reduced], tol)
-    t_quarter = [HALF_PI - phi for phi in phis] if quarter.a_major else phis
-    base = (0.0, pi, pi, TWO_PI)
-    sign = (1.0, -1.0, 1.0, -1.0)
-    t = np.array([base[q] + sign[q] * tq for (q, _), tq in zip(reduced, t_quarter, strict=True)])
-    t[t >= TWO_PI] = 0.0  # 2π − t for t below half a float
-    return t.reshape(s.shape)
+def _invert(s: np.ndarray, a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
+    """`angle_at_arc` of 1-D targets, one non-degenerate ellipse each."""
+    s, a, b = s[:, None], np.abs(a)[:, None], np.abs(b)[:, None]
+    arc = _Arc(a, b)
+    p = arc.perimeter
+    with np.errstate(invalid="ignore", divide="ignore"):  # s = ±inf: NaN
+        target = np.mod(s, p)
+        table = arc(START_NODES[None, :])
+        k = np.clip((table < target).sum(axis=1, keepdims=True), 1, len(START_NODES) - 1)
+        lo, hi = START_NODES[k - 1], START_NODES[k]
+        s0, s1 = np.take_along_axis(table, k - 1, 1), np.take_along_axis(table, k, 1)
+        t = lo + (target - s0) / (s1 - s0) * (hi - lo)
+        for _ in range(100):
+            miss = arc(t) - target
+            far = np.abs(miss) > tol * p  # NaN targets count as done
+            if not far.any():
+                break
+            lo = np.where(miss < 0, t, lo)
+            hi = np.where(miss > 0, t, hi)
+            newton = t - miss / np.hypot(a * np.sin(t), b * np.cos(t))
+            inside = (newton > lo) & (newton < hi)
+            t = np.where(far, np.where(inside, newton, 0.5 * (lo + hi)), t)
+    return np.where(t >= TWO_PI, 0.0, t)[:, 0]
 
 
 def ellipse_points(a: float, b: float, m: int, shift: float = 0.0) -> np.ndarray:
-    """The m positions on the ellipse (m, 2), following the thesis's start rules.
+    """The m positions (m, 2) in m on the ellipse, following the thesis's start rules.
 
-    Cached per (a, b, m, shift) (the parameters change rarely; a hit is a look-up and a copy);
-    `ellipse_points_uncached` computes them afresh."""
-    return _cached_points(float(a), float(b), int(m), float(shift)).copy()
-
-
-@lru_cache(maxsize=4096)
-def _cached_points(a: float, b: float, m: int, shift: float) -> np.ndarray:
-    out = ellipse_points_uncached(a, b, m, shift)
-    out.flags.writeable = False
-    return out
-
-
-def ellipse_points_uncached(a: float, b: float, m: int, shift: float = 0.0) -> np.ndarray:
-    """`ellipse_points` without the cache (only the shift = 0 layout of m is cached).
-
-    A non-finite a, b or shift gives NaN points (the previous code returned arbitrary finite
-    ones; dynamic formation only calls with a finite shape)."""
+    A non-finite a, b or shift gives NaN points; negative a or b mirror the formation."""
     m = int(m)
     if m <= 0:
         return np.zeros((0, 2))
-    a, b, shift = float(a), float(b), float(shift)
-    if not (isfinite(a) and isfinite(b) and isfinite(shift)):
-        return np.full((m, 2), np.nan)
-    if a == 0.0 and b == 0.0:
-        return np.zeros((m, 2))
-    quarter = ellipse_quarter.Quarter(abs(a), abs(b))
-    if shift == 0.0:
-        return quarter.points(*_symmetric_layout(m, quarter.a_major), a, b)
-    return quarter.shifted_points(a, b, m, shift)
+    return slots(a, b, m, m, shift, np.arange(m))
 
 
 def ellipse_slots(a: float, b: float, poe: int | float, n: int, shift: float = 0.0) -> np.ndarray:
-    """Slot offsets (n, 2) in the virtual-centre frame (x along its heading), metres."""
+    """Slot offsets (n, 2) in m in the virtual-centre frame (x along its heading)."""
     n = int(n)
     if n <= 0:
         return np.zeros((0, 2))
-    poe = max(1, int(round(float(poe))))
-    m = min(poe, n)
-    on = ellipse_points(a, b, m, shift)
+    return slots(a, b, poe, n, shift, np.arange(n))
+
+
+def slots(a, b, poe, n, shift, rank) -> np.ndarray:
+    """The slot (K, 2) in m of rank `rank` among n robots on the ellipse (a, b, poe, shift),
+    every argument an array of K (one formation per robot) or a number: `ellipse_slots`
+    for one slot per robot, all robots in one inversion.
+
+    Ranks below m = min(poe, n) are the ellipse points; the others the chord points, rank
+    m + e the e-th extra robot (see the module docstring).
+    """
+    a, b, poe, n, shift, rank = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(x, dtype=float)) for x in (a, b, poe, n, shift, rank))
+    )
+    n, rank = n.astype(int), rank.astype(int)
+    m = np.minimum(np.maximum(np.round(poe), 1), n).astype(int)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a = b = 0: every slot at 0
+        p = np.where(np.maximum(np.abs(a), np.abs(b)) > 0.0, _Arc(a, b).perimeter, 0.0)
+    spacing = p / m
+    start = np.where((m % 2 == 1) | (m == 2), 0.0, 0.5 * spacing)
+    # Chords: chord c (point c to point c + 1) holds `base` + 1 extra robots while
+    # `rem` remain, then `base`; m = 2 has one chord (the major axis).
+    e = rank - m  # extra robot index (negative on the ellipse)
     extra = n - m
-    if extra == 0:
-        return on
-    slots = [on]
-    if m == 1:
-        far = -on[0]
-        f = (np.arange(1, extra + 1) / extra)[:, None]
-        slots.append(on[0] + f * (far - on[0]))
-        return np.vstack(slots)
-    chords = 1 if m == 2 else m
-    per = np.full(chords, extra // chords)
-    per[: extra % chords] += 1
-    for c in range(chords):
-        q = int(per[c])
-        if q == 0:
-            continue
-        p0, p1 = on[c], on[(c + 1) % m]
-        f = (np.arange(1, q + 1) / (q + 1))[:, None]
-        slots.append(p0 + f * (p1 - p0))
-    return np.vstack(slots)
+    chords = np.where(m == 2, 1, m)
+    base, rem = extra // chords, extra % chords
+    early = rem * (base + 1)
+    late = np.maximum(base, 1)
+    in_early = e < early
+    c = np.where(in_early, e // (base + 1), rem + (e - early) // late)
+    pos = np.where(in_early, e % (base + 1), (e - early) % late)
+    q = np.where(in_early, base + 1, base)
+    on = e < 0
+    i0 = np.where(on, rank, c)
+    i1 = np.where(on, rank, (c + 1) % m)
+    f = np.where(on, 0.0, (pos + 1) / (q + 1))
+    single = (m == 1) & ~on  # m = 1: the extras run to the opposite vertex
+    f = np.where(single, (e + 1) / np.maximum(extra, 1), f)
+    # Both ends of every robot's segment in one inversion (an ellipse point: both the same).
+    aa, bb = np.concatenate((a, a)), np.concatenate((b, b))
+    t = angle_at_arc(
+        np.concatenate((start + shift + spacing * i0, start + shift + spacing * i1)), aa, bb
+    )
+    ends = np.column_stack((aa * np.cos(t), bb * np.sin(t)))
+    p0, p1 = ends[: len(a)], ends[len(a) :]
+    p1 = np.where(single[:, None], -p0, p1)
+    return p0 + f[:, None] * (p1 - p0)
