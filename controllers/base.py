@@ -60,6 +60,7 @@ CODE_NAMES = {
 DENSE_BELOW = 128
 """Teams up to this size multiply by the dense matrix."""
 
+
 class VisibilityError(RuntimeError):
     """A controller tried to read data its robot is not allowed to see."""
 

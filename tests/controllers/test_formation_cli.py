@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from gcs.cli import main
 
 
@@ -14,6 +16,9 @@ def test_prints_slots_and_plot(capsys):
 
 
 def test_bad_values_exit_2(capsys):
-    assert main(["formation", "--a", "-1", "--b", "1", "--poe", "3", "--robots", "4"]) == 2
-    assert "metres" in capsys.readouterr().err
-    assert main(["formation", "--a", "1", "--b", "1", "--poe", "0", "--robots", "4"]) == 2
+    for args in (("--a", "-1", "--b", "1", "--poe", "3"), ("--a", "1", "--b", "1", "--poe", "0")):
+        with pytest.raises(SystemExit) as exit_:
+            main(["formation", *args, "--robots", "4"])
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "gcs formation: error" in err
