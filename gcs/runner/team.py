@@ -74,9 +74,16 @@ class Team:
         velocity: np.ndarray,
         reference: Reference,
         stage_started: bool,
+        *,
+        rows: np.ndarray | None = None,
+        delivered: Messages | None = None,
     ) -> TickOutput:
+        """One tick of every robot, or of `rows` alone (a distributed agent computes its own
+        row); `delivered` replaces what the bus delivers (an agent's neighbours as heard over
+        the network)."""
         prev = self.messages
-        delivered = self._history[0]  # published at tick k - 1 - d
+        if delivered is None:
+            delivered = self._history[0]  # published at tick k - 1 - d
         inp = TickInput(
             self.k,
             t,
@@ -95,8 +102,11 @@ class Team:
         sent.adopt("pose", pose.copy())  # copies the caller's arrays, made for the field
         sent.adopt("hand", inp.hand)
         sent.adopt("velocity", velocity.copy())
-        for family, rows in self._family_rows(codes):
-            family.step(rows, inp, out)
+        for family, family_rows in self._family_rows(codes):
+            if rows is not None:
+                family_rows = np.intersect1d(family_rows, rows)
+            if family_rows.size:
+                family.step(family_rows, inp, out)
         out.next.publish()  # what the robots sent: read-only from here on
         self.messages = out.next
         if self.delay:
