@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from gcs import __version__
 
-COMMAND_MODULES = ("run", "edf", "logs", "sim", "uav", "formation", "tui")
+COMMAND_MODULES = ("run", "edf", "logs", "sim", "uav", "formation", "tui", "agent")
 
 
 class UsageError(Exception):

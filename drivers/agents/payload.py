@@ -15,8 +15,9 @@ import numpy as np
 
 MAGIC = b"GCSA"
 VERSION = 1
-HEADER = struct.Struct("<4sBBHIdH")
-"""magic, version, kind, robot (1-based, 0 = the planner), tick k, t (s), field count."""
+HEADER = struct.Struct("<4sBBHidH")
+"""magic, version, kind, robot (1-based, 0 = the planner), tick k (signed: -1 before
+the run starts), t (s), field count."""
 MAX_FIELDS = 64
 MAX_DIMS = 4
 MAX_VALUES = 1 << 24

@@ -13,13 +13,17 @@ import numpy as np
 import scipy.sparse as sp
 
 from controllers.base import Gains, Messages, Reference, TickOutput, Topology
-from drivers.agents.payload import Kind, Payload
 from controllers.registry import message_fields
+from drivers.agents.payload import Kind, Payload
 from gcs.runner.team import Team
 
 EXTRA_FIELDS = ("cmd", "target")
 """Fields an agent publishes beyond its message, for the station's logs: (v, ω) commanded
 and the formation target (x, y)."""
+
+
+KEEP_TICKS = 4
+"""Ticks of messages kept per neighbour (a neighbour may run a tick or two ahead)."""
 
 
 class AgentCore:
@@ -29,47 +33,55 @@ class AgentCore:
         self.n, self.robot, self.row = n, robot, robot - 1
         self.team = Team(n, gains or Gains())
         self.fields = list(message_fields(self.team.families))
-        self.latest: dict[int, Payload] = {}
-        """The newest message heard from each robot (0-based row)."""
+        self.heard: dict[int, dict[int, Payload]] = {}
+        """Messages heard, by robot (0-based row) and tick, the last KEEP_TICKS of each."""
         self.received = np.zeros(n, dtype=np.int64)
         """Per neighbour: messages that arrived in time for a tick where a_ij = 1."""
         self.expected = np.zeros(n, dtype=np.int64)
         """Per neighbour: ticks where a_ij = 1 (and both were connected)."""
 
     def hear(self, payload: Payload) -> None:
-        """Keep `payload` if it is the newest of its robot (late or repeated ones are dropped)."""
+        """Keep `payload` among its robot's last few ticks (repeats and stale ones dropped):
+        a neighbour that ticks ahead must not hide the message of the tick this agent is on."""
         row = payload.robot - 1
         if payload.kind != Kind.MESSAGE or not 0 <= row < self.n or row == self.row:
             return
-        old = self.latest.get(row)
-        if old is None or payload.k > old.k:
-            self.latest[row] = payload
+        kept = self.heard.setdefault(row, {})
+        kept[payload.k] = payload
+        while len(kept) > KEEP_TICKS:
+            del kept[min(kept)]
 
-    def _neighbours(self, k: int, matrix: np.ndarray, codes: np.ndarray) -> np.ndarray:
-        """Rows j heard at tick k: a_ij = 1, both connected, and j's tick k - 1 message here.
-        At tick 0 every neighbour is heard with its initial message, as the in-process bus
-        delivers the unpublished initial messages on the first tick."""
+    def newest(self, row: int) -> int:
+        """The tick of the newest message heard from `row` (-2 for none)."""
+        kept = self.heard.get(row)
+        return max(kept) if kept else -2
+
+    def _neighbours(self, k: int, matrix: np.ndarray, codes: np.ndarray) -> dict[int, Payload]:
+        """Neighbours j heard at tick k, with the message they published at tick k - 1:
+        a_ij = 1, both connected, and that message here. At tick 0 every neighbour is heard
+        with its initial message (None here), as the in-process bus delivers the unpublished
+        initial messages on the first tick."""
         wanted = np.flatnonzero((np.asarray(matrix)[self.row] != 0) & (codes != 0))
         wanted = wanted[wanted != self.row] if codes[self.row] != 0 else wanted[:0]
         self.expected[wanted] += 1
         if k == 0:
-            heard = wanted
+            heard = dict.fromkeys(wanted.tolist())
         else:
-            fresh = [j for j in wanted if (p := self.latest.get(j)) is not None and p.k == k - 1]
-            heard = np.array(fresh, dtype=int)
-        self.received[heard] += 1
+            heard = {
+                int(j): p for j in wanted if (p := self.heard.get(j, {}).get(k - 1)) is not None
+            }
+        self.received[list(heard)] += 1
         return heard
 
-    def _delivered(self, heard: np.ndarray) -> Messages:
+    def _delivered(self, heard: dict[int, Payload | None]) -> Messages:
         """Last tick's messages as this agent has them: its own row, and each heard neighbour's."""
         arrays = {name: np.array(self.team.messages[name]) for name in self.fields}
-        for j in heard:
-            if j not in self.latest:  # tick 0: the initial message, as allocated
+        for j, p in heard.items():
+            if p is None:  # tick 0: the initial message, as allocated
                 continue
-            sent = self.latest[j].fields
             for name in self.fields:
-                if name in sent:
-                    arrays[name][j] = sent[name]
+                if name in p.fields:
+                    arrays[name][j] = p.fields[name]
         delivered = Messages(arrays)
         delivered.publish()
         return delivered
@@ -89,8 +101,9 @@ class AgentCore:
         if self.team.k != k:  # joined late or restarted: the team counts ticks from here
             self.team.k = k
         heard = self._neighbours(k, matrix, codes)
+        cols = np.array(sorted(heard), dtype=int)
         a = sp.csr_array(
-            (np.ones(heard.size), (np.full(heard.size, self.row), heard)), shape=(self.n, self.n)
+            (np.ones(cols.size), (np.full(cols.size, self.row), cols)), shape=(self.n, self.n)
         )
         full_pose = np.full((self.n, 3), np.nan)
         full_pose[self.row] = pose

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from gcs.cli import UsageError
+from gcs.commands.agent import add_distributed_options, run_distributed
 from gcs.commands.common import load_experiment, parse_robot_links, parse_robot_list
 from gcs.experiment.paths import PATH_NAMES
 
@@ -99,6 +100,7 @@ def register(subparsers) -> None:
         "e.g. for oscillators that share one reference point",
     )
     p.add_argument("--name", help="name of the run folder (default: the experiment's)")
+    add_distributed_options(p)
     p.set_defaults(func=run)
 
 
@@ -112,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
     experiment = load_experiment(args.experiment)
     robots = parse_robot_list(args.robots) if args.robots else None
     links = parse_robot_links(args.robot)
+    if args.distributed:
+        return run_distributed(args, experiment, links)
     if not 0.0 <= args.loss < 1.0:
         raise UsageError("--loss: expected a probability in [0, 1)")
     if not 0.0 <= args.delay < float("inf"):  # also refuses nan

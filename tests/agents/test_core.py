@@ -66,7 +66,13 @@ def run_both(name: str, ticks: int, lost: set[tuple[int, int]] = frozenset()):
                 if msg is not None and (k - 1, j + 1) not in lost:
                     agent.hear(decode(msg))
             o = agent.step(
-                k, sb.t, sb.stage.matrix, codes, pose_b[agent.row], vel[agent.row], ref,
+                k,
+                sb.t,
+                sb.stage.matrix,
+                codes,
+                pose_b[agent.row],
+                vel[agent.row],
+                ref,
                 sb.stage_started,
             )
             v[agent.row], w[agent.row] = o.v[agent.row], o.omega[agent.row]
@@ -77,7 +83,9 @@ def run_both(name: str, ticks: int, lost: set[tuple[int, int]] = frozenset()):
     return np.array(logs_a), np.array(logs_b)
 
 
-@pytest.mark.parametrize("name", ["chapter2", "dynamic_formation", "dynamic_membership", "oscillator"])
+@pytest.mark.parametrize(
+    "name", ["chapter2", "dynamic_formation", "dynamic_membership", "oscillator"]
+)
 def test_agents_compute_what_the_team_computes(name):
     a, b = run_both(name, 250)
     assert np.abs(a).max() > 0.01  # the robots move

@@ -1,0 +1,394 @@
+"""The station's side of a distributed run: planner, clock, observer and logbook.
+
+`gcs run EXPERIMENT --distributed` runs the path planner on the wall clock and publishes, each
+tick k, the planner's reference (for leaders) and the schedule (stage, leader array, matrix):
+the agents tick when the schedule arrives. It records every agent's published message into the
+usual run logs (robotN.txt, planner.txt), a row per robot per tick (NaN where nothing came),
+the per-link delivery statistics the agents report (links.txt) and when each agent was last
+heard (events.log). By default it starts the robots (`gcs sim`) and the agents itself.
+"""
+
+from __future__ import annotations
+
+import logging
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from drivers.agents.payload import Kind, Payload, PayloadError, decode, encode
+from drivers.agents.session import DEFAULT_ENDPOINT, open_session
+from gcs import __version__
+from gcs.agents import keys
+from gcs.agents.agent import Schedule, schedule_payload
+from gcs.agents.core import reference_payload
+from gcs.experiment.edf import Experiment, format_edf
+from gcs.experiment.planner import Planner, PlannerConfig
+from gcs.logbook import LogWriter, create_run_folder, write_metadata
+from gcs.runner.runner import PLANNER_COLUMNS, ROBOT_COLUMNS
+from sim.placement import circle_placement
+
+log = logging.getLogger(__name__)
+
+SILENT_AFTER = 1.0
+"""Seconds without a message after which the station reports an agent silent."""
+LOG_LAG = 3
+"""Ticks the station waits for a tick's messages before it writes that tick's log rows."""
+AGENTS_TIMEOUT = 60.0
+"""Seconds the station waits for every agent to report its robot placed."""
+
+
+@dataclass
+class DistributedConfig:
+    experiment: Experiment
+    path: str = "circle"
+    duration: float | None = None
+    logs_dir: Path = Path("logs")
+    name: str = ""
+    endpoint: str = DEFAULT_ENDPOINT
+    agents: str = "local"
+    """'local': start agents here; 'external': wait for agents started by hand."""
+    hosts: dict[int, str] = field(default_factory=dict)
+    """Robot number → user@host: start that agent over OpenSSH."""
+    links: dict[int, str] = field(default_factory=dict)
+    """Robot number → robot link URL (default: a `gcs sim` ARCOS endpoint started here)."""
+    sim_port: int = 8101
+    period: float = 0.1
+    placement_radius: float = 1.0
+    on_event: object = None
+    """Called with each event line (str), e.g. to print or show it."""
+
+
+@dataclass
+class DistributedResult:
+    run_dir: Path
+    ticks: int
+    wall_time: float
+    missing: dict[int, int]
+    """Robot number → ticks with no message at the station."""
+    link_stats: dict[tuple[int, int], tuple[int, int]]
+    """(i, j) → (ticks expected, messages received) as agent i reported."""
+    stopped: bool
+
+
+class DistributedRun:
+    def __init__(self, cfg: DistributedConfig):
+        self.cfg = cfg
+        exp = cfg.experiment
+        self.n = exp.n
+        self.run_name = keys.check_run(f"r{datetime.now():%Y%m%d%H%M%S}{id(self) % 1000:03d}")
+        self.planner = Planner(exp, PlannerConfig(path=cfg.path, period=cfg.period))
+        stage_s = self.planner.config.stage_seconds
+        self.duration = 9 * stage_s if cfg.duration is None else cfg.duration
+        self.placement = circle_placement(self.n, cfg.placement_radius)
+        self._lock = threading.Lock()
+        self._messages: dict[int, dict[int, Payload]] = {}
+        """tick k → robot → message."""
+        self._status: dict[int, float] = {}
+        self._last_heard: dict[int, float] = {}
+        self._silent: set[int] = set()
+        self._procs: list[subprocess.Popen] = []
+        self.events: list[str] = []
+        self.session = None
+
+    # --- what arrives --------------------------------------------------------------------
+    def _on_message(self, sample) -> None:
+        try:
+            p = decode(sample.payload.to_bytes())
+        except PayloadError as exc:
+            self._event(f"bad payload on {sample.key_expr}: {exc}")
+            return
+        if p.kind != Kind.MESSAGE or not 1 <= p.robot <= self.n:
+            return
+        with self._lock:
+            self._messages.setdefault(p.k, {})[p.robot] = p
+            self._last_heard[p.robot] = time.monotonic()
+
+    def _on_status(self, sample) -> None:
+        try:
+            p = decode(sample.payload.to_bytes())
+        except PayloadError:
+            return
+        if p.kind == Kind.STATUS and 1 <= p.robot <= self.n:
+            with self._lock:
+                self._status[p.robot] = float(p.fields["state"])
+
+    def _event(self, text: str) -> None:
+        line = f"{time.time():.3f} {text}"
+        self.events.append(line)
+        if self._events_file is not None:
+            self._events_file.write(line + "\n")
+            self._events_file.flush()
+        if callable(self.cfg.on_event):
+            self.cfg.on_event(text)
+
+    _events_file = None
+
+    # --- processes -----------------------------------------------------------------------
+    def _link(self, robot: int) -> str:
+        return self.cfg.links.get(robot, f"tcp://127.0.0.1:{self.cfg.sim_port + robot - 1}")
+
+    def agent_command(self, robot: int) -> list[str]:
+        return [
+            "gcs", "agent", "--run", self.run_name, "--robot", str(robot),
+            "--link", self._link(robot), "--zenoh", self.cfg.endpoint,
+        ]  # fmt: skip
+
+    def start_processes(self) -> None:
+        """The simulated robots (when some robot has no link of its own) and the agents."""
+        if self.cfg.agents == "external":
+            return
+        if any(r not in self.cfg.links for r in range(1, self.n + 1)):
+            self._spawn([sys.executable, "-m", "gcs", "sim", "--robots", str(self.n),
+                         "--port", str(self.cfg.sim_port)])  # fmt: skip
+            _wait_ports(self.cfg.sim_port, self.n, timeout=20.0)
+        for robot in range(1, self.n + 1):
+            cmd = self.agent_command(robot)
+            host = self.cfg.hosts.get(robot)
+            if host:  # OpenSSH with the user's keys: no password is ever stored here
+                self._spawn(["ssh", "-o", "BatchMode=yes", host, "--", *cmd])
+            else:
+                self._spawn([sys.executable, "-m", "gcs", *cmd[1:]])
+
+    def _spawn(self, cmd: list[str]) -> subprocess.Popen:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+        self._procs.append(proc)
+        return proc
+
+    def stop_processes(self) -> None:
+        for proc in reversed(self._procs):
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in self._procs:
+            try:
+                proc.wait(5.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    # --- the run -------------------------------------------------------------------------
+    def run(self, stop: threading.Event | None = None) -> DistributedResult:
+        stop = stop or threading.Event()
+        cfg = self.cfg
+        self.session = open_session(listen=[cfg.endpoint])
+        subs = [
+            self.session.declare_subscriber(keys.message(self.run_name, "*"), self._on_message),
+            self.session.declare_subscriber(keys.status(self.run_name, "*"), self._on_status),
+        ]
+        sched_pub = self.session.declare_publisher(keys.schedule(self.run_name))
+        ref_pub = self.session.declare_publisher(keys.reference(self.run_name))
+        run_dir = self._open_logs()
+        wall0 = time.monotonic()
+        k = -1
+        stopped = False
+        try:
+            self.start_processes()
+            self._event(f"run {self.run_name}: waiting for {self.n} agents on {cfg.endpoint}")
+            if not self._place(sched_pub, stop):
+                stopped = True
+                return self._result(run_dir, 0, wall0, stopped)
+            ticks = int(round(self.duration / cfg.period))
+            start = time.monotonic()
+            for k in range(ticks):
+                if stop.is_set():
+                    stopped = True
+                    break
+                delay = start + k * cfg.period - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                sample = self.planner.sample()
+                ref_pub.put(encode(reference_payload(k, sample.t, sample.reference)))
+                sched_pub.put(encode(schedule_payload(self._schedule(k, sample, k == ticks - 1))))
+                self._write_planner(k, sample)
+                if k >= LOG_LAG:
+                    self._write_rows(k - LOG_LAG)
+                self._watch(sample.t)
+            time.sleep(LOG_LAG * cfg.period)  # the last ticks' messages
+            for last in range(max(0, k - LOG_LAG + 1), k + 1):
+                self._write_rows(last)
+            return self._result(run_dir, k + 1, wall0, stopped)
+        except KeyboardInterrupt:
+            stopped = True
+            return self._result(run_dir, max(k, 0), wall0, stopped)
+        finally:
+            for sub in subs:
+                sub.undeclare()
+            self.stop_processes()
+            self._close_logs()
+            self.session.close()
+
+    def _schedule(self, k: int, sample, last: bool) -> Schedule:
+        return Schedule(
+            k,
+            sample.t,
+            sample.stage_number,
+            sample.stage_started,
+            np.asarray(sample.stage.leaders, dtype=int),
+            np.asarray(sample.stage.matrix, dtype=float),
+            self.placement,
+            self.cfg.period,
+            last,
+        )
+
+    def _place(self, pub, stop: threading.Event) -> bool:
+        """Tick -1 until every agent reports its robot placed."""
+        stage = self.cfg.experiment.stage(1)
+        prep = Schedule(-1, 0.0, 1, False, np.asarray(stage.leaders, dtype=int),
+                        np.asarray(stage.matrix, dtype=float), self.placement,
+                        self.cfg.period, False)  # fmt: skip
+        end = time.monotonic() + AGENTS_TIMEOUT
+        while not stop.is_set() and time.monotonic() < end:
+            pub.put(encode(schedule_payload(prep)))
+            with self._lock:
+                placed = sorted(r for r, s in self._status.items() if s == 2.0)
+            if len(placed) == self.n:
+                self._event(f"all {self.n} agents placed their robots")
+                return True
+            for proc in self._procs:
+                if proc.poll() is not None:
+                    self._event(f"a process exited early: {' '.join(map(str, proc.args))}")
+                    return False
+            time.sleep(0.2)
+        with self._lock:
+            missing = sorted(set(range(1, self.n + 1)) - set(self._status))
+        self._event(f"agents not ready within {AGENTS_TIMEOUT:.0f} s: {missing}")
+        return False
+
+    def _watch(self, t: float) -> None:
+        """Report agents not heard for SILENT_AFTER seconds, and their return."""
+        now = time.monotonic()
+        with self._lock:
+            heard = dict(self._last_heard)
+        for robot in range(1, self.n + 1):
+            last = heard.get(robot)
+            silent = last is None or now - last > SILENT_AFTER
+            if silent and robot not in self._silent and last is not None:
+                self._silent.add(robot)
+                self._event(f"t={t:.1f} s: agent {robot} silent for {now - last:.1f} s")
+            elif not silent and robot in self._silent:
+                self._silent.discard(robot)
+                self._event(f"t={t:.1f} s: agent {robot} heard again")
+
+    # --- logs ----------------------------------------------------------------------------
+    def _open_logs(self) -> Path:
+        cfg, exp = self.cfg, self.cfg.experiment
+        started = datetime.now()
+        run_dir = create_run_folder(cfg.logs_dir, cfg.name or exp.name, started)
+        (run_dir / "experiment.edf").write_text(format_edf(exp))
+        self._metadata = {
+            "experiment": exp.name,
+            "experiment_source": str(exp.source),
+            "path": cfg.path,
+            "software": f"gcs {__version__}",
+            "start_time": started.isoformat(timespec="seconds"),
+            "clock": "realtime",
+            "distributed": True,
+            "zenoh_run": self.run_name,
+            "zenoh_endpoint": cfg.endpoint,
+            "period_s": cfg.period,
+            "duration_s": self.duration,
+            "robots": list(range(1, self.n + 1)),
+            "links": {str(r): self._link(r) for r in range(1, self.n + 1)},
+            "hosts": {str(r): h for r, h in cfg.hosts.items()},
+        }
+        write_metadata(run_dir, self._metadata)
+        comments = [
+            f"gcs {__version__} experiment {exp.name} path {cfg.path} distributed run "
+            f"{self.run_name}",
+            "units: s, m, rad, m/s, rad/s",
+        ]
+        self._robot_logs = [
+            LogWriter(run_dir / f"robot{r}.txt", ROBOT_COLUMNS, comments)
+            for r in range(1, self.n + 1)
+        ]
+        self._planner_log = LogWriter(run_dir / "planner.txt", PLANNER_COLUMNS, comments)
+        self._events_file = open(run_dir / "events.log", "w")  # noqa: SIM115 - closed at the end
+        self._missing = dict.fromkeys(range(1, self.n + 1), 0)
+        self._last_message: dict[int, Payload] = {}
+        self._codes: dict[int, tuple[np.ndarray, int]] = {}
+        self.run_dir = run_dir
+        return run_dir
+
+    def _write_planner(self, k: int, sample) -> None:
+        ref = sample.reference
+        row = [sample.t, sample.stage_number, *ref.vc, *ref.vc_rate, *ref.shape, *ref.oscillator]
+        self._planner_log.write_row(row)
+        self._codes[k] = (np.asarray(sample.stage.leaders), sample.stage_number)
+
+    def _write_rows(self, k: int) -> None:
+        with self._lock:
+            got = self._messages.pop(k, {})
+        codes, stage = self._codes.pop(k, (np.zeros(self.n), 0))
+        t = k * self.cfg.period
+        for robot, writer in enumerate(self._robot_logs, start=1):
+            p = got.get(robot)
+            row = np.full(len(ROBOT_COLUMNS), np.nan)
+            row[0], row[10], row[11] = t, codes[robot - 1], stage
+            if p is None:
+                self._missing[robot] += 1
+            else:
+                f = p.fields
+                row[1:4], row[4:6], row[6:8], row[8:10] = (
+                    f["pose"],
+                    f["velocity"],
+                    f["cmd"],
+                    f["hand"],
+                )
+                row[12], row[13:16], row[16:18] = f["team"], f["vc"], f["target"]
+                if "xi" in f:
+                    row[18:20], row[20:22] = f["xi"], f["zeta"]
+                self._last_message[robot] = p
+            writer.write_row(row)
+
+    def _close_logs(self) -> None:
+        for writer in [*self._robot_logs, self._planner_log]:
+            writer.close()
+        with open(self.run_dir / "links.txt", "w") as out:
+            out.write("% per-link delivery: messages agent i expected from j and received\n")
+            out.write("% i j expected received\n")
+            for (i, j), (exp, rx) in sorted(self.link_stats().items()):
+                out.write(f"{i} {j} {exp} {rx}\n")
+        self._metadata["missing_ticks"] = {str(r): c for r, c in self._missing.items()}
+        self._metadata["events"] = self.events
+        write_metadata(self.run_dir, self._metadata)
+        self._events_file.close()
+        self._events_file = None
+
+    def link_stats(self) -> dict[tuple[int, int], tuple[int, int]]:
+        stats = {}
+        for i, p in self._last_message.items():
+            exp, rx = p.fields.get("expected"), p.fields.get("rx")
+            if exp is None or rx is None:
+                continue
+            for j in np.flatnonzero(exp):
+                stats[(i, int(j) + 1)] = (int(exp[j]), int(rx[j]))
+        return stats
+
+    def _result(self, run_dir: Path, ticks: int, wall0: float, stopped: bool) -> DistributedResult:
+        return DistributedResult(
+            run_dir, ticks, time.monotonic() - wall0, dict(self._missing), self.link_stats(),
+            stopped,
+        )  # fmt: skip
+
+
+def _wait_ports(first: int, count: int, timeout: float) -> None:
+    """Until TCP ports first..first+count-1 on 127.0.0.1 accept (the simulator is up)."""
+    import socket
+
+    end = time.monotonic() + timeout
+    for port in range(first, first + count):
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), 0.5).close()
+                break
+            except OSError:
+                if time.monotonic() > end:
+                    raise TimeoutError(
+                        f"no simulator on 127.0.0.1:{port} after {timeout} s"
+                    ) from None
+                time.sleep(0.1)
