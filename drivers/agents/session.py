@@ -7,6 +7,7 @@ default); every process either listens (the station) or connects (agents, observ
 from __future__ import annotations
 
 import json
+import os
 
 import zenoh
 
@@ -16,8 +17,10 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 def open_session(listen: list[str] | None = None, connect: list[str] | None = None):
     """A peer session listening on `listen` and connecting to `connect` (Zenoh endpoints
     such as ``tcp/127.0.0.1:7447``; ``tls/host:port`` with the TLS settings of a config
-    file, see docs/protocols/agents.md)."""
-    conf = zenoh.Config()
+    file, see docs/protocols/agents.md). The file named by the environment variable
+    ZENOH_CONFIG, when set, is the base configuration (TLS certificates, authentication)."""
+    path = os.environ.get("ZENOH_CONFIG")
+    conf = zenoh.Config.from_file(path) if path else zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     if listen:
