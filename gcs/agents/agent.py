@@ -256,6 +256,7 @@ class Agent:
         msg = self.core.message(s.k, s.t, out)
         msg.fields["rx"] = self.core.received.astype(float)
         msg.fields["expected"] = self.core.expected.astype(float)
+        msg.fields["wall"] = np.array(time.time())
         self._pub.put(encode(msg))
         self.ticks += 1
 

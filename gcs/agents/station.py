@@ -73,6 +73,7 @@ class DistributedResult:
     """Robot number → ticks with no message at the station."""
     link_stats: dict[tuple[int, int], tuple[int, int]]
     """(i, j) → (ticks expected, messages received) as agent i reported."""
+    timing: dict[str, float | None]
     stopped: bool
 
 
@@ -95,6 +96,11 @@ class DistributedRun:
         self._procs: list[subprocess.Popen] = []
         self.events: list[str] = []
         self.session = None
+        self._start_wall: float | None = None
+        self.latency: list[float] = []
+        """Seconds from an agent's publishing to the station's receiving, per message."""
+        self.lateness: list[float] = []
+        """Seconds by which an agent published tick k after the tick's ideal start."""
 
     # --- what arrives --------------------------------------------------------------------
     def _on_message(self, sample) -> None:
@@ -105,9 +111,14 @@ class DistributedRun:
             return
         if p.kind != Kind.MESSAGE or not 1 <= p.robot <= self.n:
             return
+        arrived = time.time()
         with self._lock:
             self._messages.setdefault(p.k, {})[p.robot] = p
             self._last_heard[p.robot] = time.monotonic()
+            if "wall" in p.fields and self._start_wall is not None and p.k >= 0:
+                sent = float(p.fields["wall"])
+                self.latency.append(arrived - sent)
+                self.lateness.append(sent - (self._start_wall + p.k * self.cfg.period))
 
     def _on_status(self, sample) -> None:
         try:
@@ -194,6 +205,7 @@ class DistributedRun:
                 return self._result(run_dir, 0, wall0, stopped)
             ticks = int(round(self.duration / cfg.period))
             start = time.monotonic()
+            self._start_wall = time.time()
             for k in range(ticks):
                 if stop.is_set():
                     stopped = True
@@ -354,10 +366,20 @@ class DistributedRun:
             for (i, j), (exp, rx) in sorted(self.link_stats().items()):
                 out.write(f"{i} {j} {exp} {rx}\n")
         self._metadata["missing_ticks"] = {str(r): c for r, c in self._missing.items()}
+        self._metadata["timing_s"] = self.timing()
         self._metadata["events"] = self.events
         write_metadata(self.run_dir, self._metadata)
         self._events_file.close()
         self._events_file = None
+
+    def timing(self) -> dict[str, float | None]:
+        """p50/p99 of the agents' message latency to the station and of their lateness
+        (publish time after the tick's ideal start: compute plus schedule delivery), in s."""
+        out: dict[str, float | None] = {}
+        for name, values in (("latency", self.latency), ("lateness", self.lateness)):
+            for q in (50, 99):
+                out[f"{name}_p{q}"] = float(np.percentile(values, q)) if values else None
+        return out
 
     def link_stats(self) -> dict[tuple[int, int], tuple[int, int]]:
         stats = {}
@@ -372,7 +394,7 @@ class DistributedRun:
     def _result(self, run_dir: Path, ticks: int, wall0: float, stopped: bool) -> DistributedResult:
         return DistributedResult(
             run_dir, ticks, time.monotonic() - wall0, dict(self._missing), self.link_stats(),
-            stopped,
+            self.timing(), stopped,
         )  # fmt: skip
 
 

@@ -131,6 +131,14 @@ def run_distributed(args: argparse.Namespace, experiment, links: dict[int, str])
             f"neighbour messages delivered in time: worst link {min(delivered):.1%}, "
             f"mean {sum(delivered) / len(delivered):.1%} over {len(delivered)} links"
         )
+    timing = result.timing
+    if timing["latency_p50"] is not None:
+        print(
+            f"agent → station latency p50 {timing['latency_p50'] * 1e3:.1f} ms, p99 "
+            f"{timing['latency_p99'] * 1e3:.1f} ms; agents published p50 "
+            f"{timing['lateness_p50'] * 1e3:.1f} ms, p99 {timing['lateness_p99'] * 1e3:.1f} ms "
+            "after the tick's start"
+        )
     print(result.run_dir)
     return 1 if result.stopped else 0
 
