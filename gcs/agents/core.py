@@ -17,11 +17,6 @@ from controllers.registry import message_fields
 from drivers.agents.payload import Kind, Payload
 from gcs.runner.team import Team
 
-EXTRA_FIELDS = ("cmd", "target")
-"""Fields an agent publishes beyond its message, for the station's logs: (v, ω) commanded
-and the formation target (x, y)."""
-
-
 KEEP_TICKS = 4
 """Ticks of messages kept per neighbour (a neighbour may run a tick or two ahead)."""
 

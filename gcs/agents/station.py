@@ -30,7 +30,7 @@ from gcs.agents.core import reference_payload
 from gcs.experiment.edf import Experiment, format_edf
 from gcs.experiment.planner import Planner, PlannerConfig
 from gcs.logbook import LogWriter, create_run_folder, write_metadata
-from gcs.runner.runner import PLANNER_COLUMNS, ROBOT_COLUMNS
+from gcs.runner.runner import PLANNER_COLUMNS, ROBOT_COLUMNS, TickSnapshot
 from sim.placement import circle_placement
 
 log = logging.getLogger(__name__)
@@ -62,6 +62,9 @@ class DistributedConfig:
     placement_radius: float = 1.0
     on_event: object = None
     """Called with each event line (str), e.g. to print or show it."""
+    on_tick: object = None
+    """Called with a `TickSnapshot` of each logged tick (the console shows agents as robots;
+    `lost_links` lists the silent agents)."""
 
 
 @dataclass
@@ -330,13 +333,14 @@ class DistributedRun:
         ref = sample.reference
         row = [sample.t, sample.stage_number, *ref.vc, *ref.vc_rate, *ref.shape, *ref.oscillator]
         self._planner_log.write_row(row)
-        self._codes[k] = (np.asarray(sample.stage.leaders), sample.stage_number)
+        self._codes[k] = (np.asarray(sample.stage.leaders), sample.stage_number, ref.vc.copy())
 
     def _write_rows(self, k: int) -> None:
         with self._lock:
             got = self._messages.pop(k, {})
-        codes, stage = self._codes.pop(k, (np.zeros(self.n), 0))
+        codes, stage, vc = self._codes.pop(k, (np.zeros(self.n), 0, np.full(3, np.nan)))
         t = k * self.cfg.period
+        rows = np.full((self.n, len(ROBOT_COLUMNS)), np.nan)
         for robot, writer in enumerate(self._robot_logs, start=1):
             p = got.get(robot)
             row = np.full(len(ROBOT_COLUMNS), np.nan)
@@ -356,6 +360,31 @@ class DistributedRun:
                     row[18:20], row[20:22] = f["xi"], f["zeta"]
                 self._last_message[robot] = p
             writer.write_row(row)
+            rows[robot - 1] = row
+        if callable(self.cfg.on_tick):
+            self.cfg.on_tick(self._snapshot(t, stage, codes, vc, rows))
+
+    def _snapshot(self, t, stage, codes, vc, rows) -> TickSnapshot:
+        col = {name: i for i, name in enumerate(ROBOT_COLUMNS)}
+
+        def cols(*names):
+            return rows[:, [col[n] for n in names]]
+
+        return TickSnapshot(
+            t=t,
+            stage=stage,
+            codes=np.asarray(codes, dtype=int),
+            matrix=np.asarray(self.cfg.experiment.stage(max(stage, 1)).matrix).copy(),
+            pose=cols("x", "y", "theta"),
+            true_pose=np.full((self.n, 3), np.nan),
+            velocity=cols("v", "omega"),
+            hand=cols("hx", "hy"),
+            target=cols("tx", "ty"),
+            vc_estimate=cols("vc_x", "vc_y", "vc_theta"),
+            team=rows[:, col["team"]].copy(),
+            vc=np.asarray(vc, dtype=float),
+            lost_links=sorted(self._silent),
+        )
 
     def _close_logs(self) -> None:
         for writer in [*self._robot_logs, self._planner_log]:
