@@ -115,6 +115,8 @@ def test_a_killed_agent_is_counted_out_and_back_in(tmp_path):
     assert team[-1] == 3  # and back in
     out_tick = np.flatnonzero((r1["t"] > t_gone) & (team == 2))[0]
     back_tick = np.flatnonzero((r1["t"] > t_back) & (team == 3))[0]
-    print(f"counted out {r1['t'][out_tick] - t_gone:.1f} s after the last message; "
-          f"back in {r1['t'][back_tick] - t_back:.1f} s after the first new one")
+    print(
+        f"counted out {r1['t'][out_tick] - t_gone:.1f} s after the last message; "
+        f"back in {r1['t'][back_tick] - t_back:.1f} s after the first new one"
+    )
     assert "agent 2 silent" in (folder / "events.log").read_text()
