@@ -23,7 +23,7 @@ from gcs.commands.common import Interrupted, StopSignals, UsageError, stop_signa
 
 __all__ = ["COMMAND_MODULES", "Interrupted", "UsageError", "build_parser", "main"]
 
-COMMAND_MODULES = ("run", "edf", "logs", "sim", "uav", "formation", "tui")
+COMMAND_MODULES = ("run", "edf", "logs", "sim", "uav", "formation", "tui", "agent")
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 SELF_HANDLED = frozenset({"tui"})
 """Commands that handle the stop signals themselves (the console exits its app cleanly)."""

@@ -9,6 +9,7 @@ import sys
 import time
 
 from gcs.commands import common
+from gcs.commands.agent import add_distributed_options, run_distributed
 from gcs.commands.common import UsageError, load_experiment
 from gcs.experiment.paths import PATH_NAMES
 
@@ -123,6 +124,7 @@ def register(subparsers) -> None:
         help="robot logs: text (one ASCII file per robot), team (one team.npy) or auto "
         "(text up to 64 robots; default)",
     )
+    add_distributed_options(p)
     p.set_defaults(func=run)
 
 
@@ -149,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
     obstacles = sim.obstacles if args.obstacle is None else args.obstacle
     ghost = sim.ghost if args.ghost is None else args.ghost
     path = args.path or sim.path or "circle"
+    if args.distributed:
+        return run_distributed(args, experiment, links, path)
     config = RunConfig(
         experiment=experiment,
         path=path,
