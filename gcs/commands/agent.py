@@ -9,6 +9,7 @@ import argparse
 import logging
 import sys
 
+from drivers.urls import parse_robot_link_url
 from gcs.commands.common import MAX_ROBOTS, PORT, UsageError, Whole
 
 
@@ -27,6 +28,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--link",
         required=True,
+        type=_robot_link_url,
         metavar="URL",
         help="the robot's ARCOS link: tcp://HOST:PORT, serial:///dev/ttyX?baud=9600",
     )
@@ -37,6 +39,14 @@ def register(subparsers) -> None:
         help="Zenoh endpoint to connect to, repeatable (default tcp/127.0.0.1:7447)",
     )
     p.set_defaults(func=agent)
+
+
+def _robot_link_url(text: str) -> str:
+    try:
+        parse_robot_link_url(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def add_distributed_options(p: argparse.ArgumentParser) -> None:
