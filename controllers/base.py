@@ -68,7 +68,8 @@ class VisibilityError(RuntimeError):
 def finite_rows(values: np.ndarray) -> np.ndarray:
     """Rows of `values` (one per robot, any trailing shape) whose every component is finite:
     a NaN row is a field the robot has not published yet."""
-    return np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+    flat = values.reshape(len(values), int(np.prod(values.shape[1:])))  # also for no rows
+    return np.isfinite(flat).all(axis=1)
 
 
 def at(values: np.ndarray, rows: np.ndarray) -> np.ndarray:
