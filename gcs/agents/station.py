@@ -37,6 +37,20 @@ log = logging.getLogger(__name__)
 
 SILENT_AFTER = 1.0
 """Seconds without a message after which the station reports an agent silent."""
+COLUMN = {name: i for i, name in enumerate(ROBOT_COLUMNS)}
+LOGGED_FIELDS = {
+    "pose": ("x", "y", "theta"),
+    "velocity": ("v", "omega"),
+    "cmd": ("v_cmd", "omega_cmd"),
+    "hand": ("hx", "hy"),
+    "team": ("team",),
+    "vc": ("vc_x", "vc_y", "vc_theta"),
+    "target": ("tx", "ty"),
+    "xi": ("xi_x", "xi_y"),
+    "zeta": ("zeta_x", "zeta_y"),
+}
+"""Message fields an agent publishes → the robot-log columns they fill (the rest NaN;
+`link` is 1 when the agent's message of the tick reached the station)."""
 LOG_LAG = 3
 """Ticks the station waits for a tick's messages before it writes that tick's log rows."""
 AGENTS_TIMEOUT = 60.0
@@ -344,20 +358,14 @@ class DistributedRun:
         for robot, writer in enumerate(self._robot_logs, start=1):
             p = got.get(robot)
             row = np.full(len(ROBOT_COLUMNS), np.nan)
-            row[0], row[10], row[11] = t, codes[robot - 1], stage
+            row[COLUMN["t"]], row[COLUMN["stage"]] = t, stage
+            row[COLUMN["code"]], row[COLUMN["link"]] = codes[robot - 1], p is not None
             if p is None:
                 self._missing[robot] += 1
             else:
-                f = p.fields
-                row[1:4], row[4:6], row[6:8], row[8:10] = (
-                    f["pose"],
-                    f["velocity"],
-                    f["cmd"],
-                    f["hand"],
-                )
-                row[12], row[13:16], row[16:18] = f["team"], f["vc"], f["target"]
-                if "xi" in f:
-                    row[18:20], row[20:22] = f["xi"], f["zeta"]
+                for name, columns in LOGGED_FIELDS.items():
+                    if name in p.fields:
+                        row[[COLUMN[c] for c in columns]] = p.fields[name]
                 self._last_message[robot] = p
             writer.write_row(row)
             rows[robot - 1] = row
@@ -365,10 +373,8 @@ class DistributedRun:
             self.cfg.on_tick(self._snapshot(t, stage, codes, vc, rows))
 
     def _snapshot(self, t, stage, codes, vc, rows) -> TickSnapshot:
-        col = {name: i for i, name in enumerate(ROBOT_COLUMNS)}
-
-        def cols(*names):
-            return rows[:, [col[n] for n in names]]
+        def cols(*names: str) -> np.ndarray:
+            return rows[:, [COLUMN[n] for n in names]]
 
         return TickSnapshot(
             t=t,
@@ -381,7 +387,7 @@ class DistributedRun:
             hand=cols("hx", "hy"),
             target=cols("tx", "ty"),
             vc_estimate=cols("vc_x", "vc_y", "vc_theta"),
-            team=rows[:, col["team"]].copy(),
+            team=rows[:, COLUMN["team"]].copy(),
             vc=np.asarray(vc, dtype=float),
             lost_links=sorted(self._silent),
         )

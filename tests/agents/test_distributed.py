@@ -104,12 +104,12 @@ def test_a_killed_agent_is_counted_out_and_back_in(tmp_path):
             proc.wait(10)
     folder = run_folder(out)
     r1, r2 = read_log(folder / "robot1.txt"), read_log(folder / "robot2.txt")
-    gone = np.isnan(r2["x"]) & (r2["t"] > 1.0)
+    gone = (r2["link"] == 0) & (r2["t"] > 1.0)
     assert gone.any() and not gone[-30:].any()  # silent for a while, back by the end
     t_gone, t_back = r2["t"][gone][0], r2["t"][gone][-1]
     team = r1["team"]
     during = (r1["t"] > t_gone) & (r1["t"] < t_back)
-    assert team[r1["t"] < t_gone].max() == 3  # robots 1-3 (robot 4 is not connected)
+    assert np.nanmax(team[r1["t"] < t_gone]) == 3  # robots 1-3 (robot 4 is not connected)
     # Robot 2 counted out (a loaded machine may lose a tick of robot 3's messages too).
     assert np.median(team[during]) == 2
     assert team[-1] == 3  # and back in
