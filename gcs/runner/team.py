@@ -93,9 +93,9 @@ class Team:
         if codes.tobytes() != self._codes:  # a new stage's codes
             self._codes = codes.tobytes()
             self._rows = [
-                (f, rows)
+                (f, served)
                 for f in self.families
-                if (rows := np.flatnonzero(np.isin(codes, tuple(f.codes)))).size
+                if (served := np.flatnonzero(np.isin(codes, tuple(f.codes)))).size
             ]
         for family, family_rows in self._rows:
             if rows is not None:
