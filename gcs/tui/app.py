@@ -8,7 +8,9 @@ service into the visible widgets inside `batch_update()`; no widget holds statio
 from __future__ import annotations
 
 import argparse
+import asyncio
 import contextlib
+import signal
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -22,27 +24,31 @@ from textual.widgets import Button, Footer, Select, Static, TabbedContent, TabPa
 
 from gcs.experiment.edf import EdfError
 from gcs.tui.model import Console, console_uav_link
-from gcs.tui.screens.dialogs import ConfirmScreen, RobotsScreen
+from gcs.tui.screens.dialogs import ConfirmScreen, RobotsScreen, WorldScreen
 from gcs.tui.screens.editor import EditorPane
 from gcs.tui.screens.experiments import ExperimentsPane
 from gcs.tui.screens.logs import LogsPane
 from gcs.tui.screens.uav import UavPane
 
 TABS = ("experiments", "editor", "uav", "logs")
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+"""Signals that close the console as cleanly as quitting (exit status 128 + signal)."""
 
 
 class GcsApp(App[int]):
-    """Experiments / Editor / UAV / Logs, with a link-lost banner above the tabs."""
+    """Experiments / Editor / UAV / Logs, with a banner above the tabs for lost links and
+    for alerts (failsafes, uncommanded mode changes) until the operator acknowledges them."""
 
     CSS_PATH = "app.tcss"
     TITLE = "gcs"
     BINDINGS = [
-        Binding("f1", "tab('experiments')", "Exp"),
-        Binding("f2", "tab('editor')", "Edit"),
-        Binding("f3", "tab('uav')", "UAV"),
-        Binding("f4", "tab('logs')", "Logs"),
+        Binding("f1", "tab('experiments')", "Exp", priority=True),
+        Binding("f2", "tab('editor')", "Edit", priority=True),
+        Binding("f3", "tab('uav')", "UAV", priority=True),
+        Binding("f4", "tab('logs')", "Logs", priority=True),
         Binding("f5", "run", "Run"),
         Binding("f6", "stop", "Stop"),
+        Binding("f7", "acknowledge", "Ack alerts", priority=True),
         Binding("ctrl+q", "quit", "Quit", priority=True),
         Binding("q", "quit", "Quit", show=False),
         Binding("1", "tab('experiments')", show=False),
@@ -59,6 +65,9 @@ class GcsApp(App[int]):
         self.ticks = 0
         self._version = -1
         self._banner_text = ""
+        self._run_was_on = False
+        self.alerts: list = []
+        """Unacknowledged alerts shown in the banner (the station's `alerts()`)."""
         self._force = True
         """Draw everything on the next tick (set when a tab is shown)."""
 
@@ -78,6 +87,9 @@ class GcsApp(App[int]):
 
     def on_mount(self) -> None:
         self.query_one("#banner", Static).display = False
+        loop = asyncio.get_running_loop()
+        for signum in STOP_SIGNALS:
+            loop.add_signal_handler(signum, self.exit, 128 + signum)
         if self.live:
             self.set_interval(1.0 / self.tick_hz, self.tick)
         self.tick()
@@ -88,8 +100,11 @@ class GcsApp(App[int]):
         self.ticks += 1
         c = self.gcs
         version, snap = c.experiments.latest()
-        changed = version != self._version
-        self._version = version
+        if version <= c.hidden_version:  # a run of the experiment shown before this one
+            snap = None
+        running = c.running
+        changed = version != self._version or running != self._run_was_on
+        self._version, self._run_was_on = version, running
         if snap is not None and changed:
             c.history.add(snap)
         with contextlib.suppress(NoMatches):  # the app is closing, its widgets going away
@@ -99,7 +114,7 @@ class GcsApp(App[int]):
         c = self.gcs
         active = self.query_one("#tabs", TabbedContent).active
         with self.batch_update():
-            self.update_banner(c.lost_links(snap))
+            self.update_banner(c.lost_links(snap), self.pending_alerts())
             if active == "experiments":
                 self.query_one(ExperimentsPane).update_live(
                     snap, self.ticks, changed, force=self._force, hz=self.tick_hz
@@ -110,8 +125,20 @@ class GcsApp(App[int]):
                 self.query_one(UavPane).pull_events()
         self._force = False
 
-    def update_banner(self, lost: list[str]) -> None:
-        text = ("LINK LOST: " + "; ".join(lost)) if lost else ""
+    def pending_alerts(self) -> list:
+        uav = self.gcs.uav
+        self.alerts = list(uav.alerts()) if uav is not None else []
+        return self.alerts
+
+    def update_banner(self, lost: list[str], alerts: list) -> None:
+        parts = ["LINK LOST: " + "; ".join(lost)] if lost else []
+        if alerts:
+            newest = alerts[-1]
+            more = f" (+{len(alerts) - 1} more)" if len(alerts) > 1 else ""
+            parts.append(
+                f"ALERT aircraft {newest.addr} {newest.kind}: {newest.text}{more} · F7 ack"
+            )
+        text = " | ".join(parts)
         if text != self._banner_text:
             self._banner_text = text
             banner = self.query_one("#banner", Static)
@@ -122,19 +149,45 @@ class GcsApp(App[int]):
     def action_tab(self, tab: str) -> None:
         self.query_one("#tabs", TabbedContent).active = tab
 
+    def action_acknowledge(self) -> None:
+        """The operator has read the alerts shown: the banner keeps only the lost links."""
+        uav = self.gcs.uav
+        if uav is None or not self.alerts:
+            return
+        upto = self.alerts[-1].seq
+        uav.acknowledge_alerts(upto)
+        self.gcs.events.add("console", f"operator acknowledged {len(self.alerts)} alert(s)")
+        self.tick()
+
     def action_run(self) -> None:
+        """Start the loaded experiment; a run that drives real links asks first."""
         c = self.gcs
         if c.running:
             self.notify("an experiment is already running", severity="warning")
             return
+        real = c.real_links()
+        if not real:
+            self.start_run()
+            return
+
+        def answer(yes: bool | None) -> None:
+            if yes:
+                self.start_run()
+
+        question = "Start the run? It drives real robots: " + "; ".join(real) + "."
+        self.push_screen(ConfirmScreen(question, "Start", "Cancel"), answer)
+
+    @work(thread=True, group="experiment", exclusive=True)
+    def start_run(self) -> None:
+        """Links may take seconds to open: never on the UI thread."""
+        c = self.gcs
         try:
             c.start()
         except (EdfError, ValueError, RuntimeError, OSError) as exc:
-            self.notify(str(exc), title="cannot start", severity="error")
+            self.call_from_thread(self.notify, str(exc), title="cannot start", severity="error")
             c.events.add("console", f"cannot start: {exc}", "error")
             return
-        self.action_tab("experiments")
-        self.query_one(ExperimentsPane).refresh_status(None)
+        self.call_from_thread(self.action_tab, "experiments")
 
     def action_stop(self) -> None:
         if not self.gcs.running:
@@ -161,16 +214,33 @@ class GcsApp(App[int]):
 
         self.push_screen(RobotsScreen(rows), done)
 
+    def action_world(self) -> None:
+        """Arena, obstacles and ghost mode of the next run's simulated world."""
+        c = self.gcs
+
+        def done(result) -> None:
+            if result is None:
+                return
+            c.world = result
+            pane = self.query_one(ExperimentsPane)
+            pane.set_walls(c.world.arena)
+            pane.refresh_status(None)
+
+        self.push_screen(WorldScreen(c.world), done)
+
     def load_experiment(self, ref: str) -> None:
         c = self.gcs
+        if c.running:
+            self.notify("stop the run first (F6)", title="cannot switch", severity="warning")
+            self.query_one(ExperimentsPane).show_choice()
+            return
         try:
             c.load_experiment(ref)
         except (EdfError, FileNotFoundError) as exc:
             self.notify(str(exc), title="cannot load", severity="error")
             return
         pane = self.query_one(ExperimentsPane)
-        pane.reset_rows()
-        pane.refresh_status(None)
+        pane.clear_live()
         self.query_one(EditorPane).load(c.experiment)
 
     async def action_quit(self) -> None:
@@ -178,6 +248,12 @@ class GcsApp(App[int]):
         reasons = []
         if c.running:
             reasons.append("an experiment is running and will be stopped")
+        airborne = c.airborne()
+        if airborne:
+            reasons.append(
+                f"aircraft {', '.join(map(str, airborne))} airborne: this station stops "
+                "polling and commanding them"
+            )
         followers = c.follower_active()
         if followers:
             reasons.append(
@@ -203,10 +279,13 @@ class GcsApp(App[int]):
             self.tick()
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
-        handlers = {"exp-run": self.action_run, "exp-stop": self.action_stop}
-        if event.button.id == "exp-robots":
-            self.action_robots()
-        elif event.button.id in handlers:
+        handlers = {
+            "exp-run": self.action_run,
+            "exp-stop": self.action_stop,
+            "exp-robots": self.action_robots,
+            "exp-world": self.action_world,
+        }
+        if event.button.id in handlers:
             handlers[event.button.id]()
 
     def on_select_changed(self, event: Select.Changed) -> None:
@@ -229,6 +308,12 @@ class GcsApp(App[int]):
         yield SystemCommand("Run experiment", "Start the selected experiment", self.action_run)
         yield SystemCommand("Stop experiment", "Stop the running experiment", self.action_stop)
         yield SystemCommand("Robots and links", "Enable robots, set links", self.action_robots)
+        yield SystemCommand(
+            "World: arena, obstacles, ghost",
+            "The simulated world of the next run",
+            self.action_world,
+        )
+        yield SystemCommand("Acknowledge alerts", "Clear the alert banner", self.action_acknowledge)
         yield from self.query_one(EditorPane).commands()
         yield from self.query_one(LogsPane).commands()
         yield from self.query_one(UavPane).commands()
@@ -283,17 +368,21 @@ def parse_robot_links(items: list[str] | None) -> dict[int, str]:
     return out
 
 
+def app_from_args(args: argparse.Namespace) -> GcsApp:
+    """The console `gcs tui` opens: the experiment loaded and stopped (nothing moves until the
+    operator starts a run)."""
+    return build_app(
+        getattr(args, "experiment", "chapter2"),
+        getattr(args, "path", "circle"),
+        parse_robot_links(getattr(args, "robot", None)),
+        getattr(args, "uav_link", "sim://"),
+        getattr(args, "logs", "logs"),
+    )
+
+
 def main(args: argparse.Namespace) -> int:
     try:
-        links = parse_robot_links(getattr(args, "robot", None))
-        app = build_app(
-            getattr(args, "experiment", "chapter2"),
-            getattr(args, "path", "circle"),
-            links,
-            getattr(args, "uav_link", "sim://"),
-            getattr(args, "logs", "logs"),
-            autostart=getattr(args, "autostart", True),
-        )
+        app = app_from_args(args)
     except (EdfError, FileNotFoundError, ValueError) as exc:
         print(f"gcs tui: {exc}", file=sys.stderr)
         return 2

@@ -22,10 +22,96 @@ from gcs.experiment.paths import PATH_NAMES
 from gcs.runner import RunConfig, TickSnapshot
 from gcs.station.events import EventLog
 from gcs.station.experiments import ExperimentService
+from sim.world import WorldConfig
 
 STAGE_SECONDS = 10.0
-LINK_LOST_AGE = 3.0
-"""Seconds without telemetry after which an aircraft's link counts as lost."""
+SIM_LINK = "sim://"
+DEFAULT_ARENA = (5.0, 5.0)
+"""Width and height (m) of the walled arena when the experiment says nothing."""
+
+
+@dataclass
+class WorldChoice:
+    """The simulated world of the next run: walls, obstacles, ghost mode (operator's choice,
+    defaulting to the experiment's own simulator settings)."""
+
+    arena: tuple[float, float] | None = DEFAULT_ARENA
+    """Width, height (m) of the walls centred on the origin; None: no walls."""
+    obstacles: list[tuple[float, float, float, float]] = field(default_factory=list)
+    """Boxes (xmin, ymin, xmax, ymax) in metres."""
+    ghost: bool = False
+    """Robots pass through each other."""
+
+    @classmethod
+    def of(cls, exp: Experiment) -> WorldChoice:
+        sim = getattr(exp, "sim", None)
+        if sim is None:
+            return cls()
+        arena = getattr(sim, "arena", DEFAULT_ARENA)
+        return cls(
+            None if arena is None else (float(arena[0]), float(arena[1])),
+            [tuple(float(v) for v in box) for box in getattr(sim, "obstacles", [])],
+            bool(getattr(sim, "ghost", False)),
+        )
+
+    def world_config(self) -> WorldConfig:
+        return WorldConfig(
+            arena=self.arena, obstacles=tuple(self.obstacles), robot_collisions=not self.ghost
+        )
+
+    def texts(self) -> tuple[str, str]:
+        """(arena, obstacles) as the world dialog shows them."""
+        arena = "none" if self.arena is None else f"{self.arena[0]:g}x{self.arena[1]:g}"
+        boxes = "; ".join(",".join(f"{v:g}" for v in box) for box in self.obstacles)
+        return arena, boxes
+
+    def summary(self) -> str:
+        arena = "no walls" if self.arena is None else f"{self.arena[0]:g}x{self.arena[1]:g} m"
+        parts = [arena]
+        if self.obstacles:
+            parts.append(f"{len(self.obstacles)} obstacle{'s' * (len(self.obstacles) > 1)}")
+        if self.ghost:
+            parts.append("ghost")
+        return ", ".join(parts)
+
+
+ARENA_SIDES = (1.0, 1e4)
+"""Smallest and largest arena side (m): room for a robot to move, at most 10 km."""
+
+
+def _number(token: str, what: str) -> float:
+    try:
+        value = float(token)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise ValueError(f"{what}: expected a number, found {token!r}")
+    return value
+
+
+def parse_world(arena: str, obstacles: str, ghost: bool) -> WorldChoice:
+    """The world dialog's text: arena `WxH` (m) or `none`; obstacles `x0,y0,x1,y1` boxes (m)
+    separated by `;`. Raises ValueError with one message naming the field."""
+    text = arena.strip().lower()
+    size: tuple[float, float] | None = None
+    if text not in ("none", ""):
+        w, sep, h = text.partition("x")
+        if not sep:
+            raise ValueError(f"arena: expected WxH in metres (e.g. 14x14) or none, found {arena!r}")
+        size = (_number(w, "arena width"), _number(h, "arena height"))
+        lo, hi = ARENA_SIDES
+        if not all(lo <= v <= hi for v in size):
+            raise ValueError(f"arena: each side from {lo:g} to {hi:g} m, found {arena!r}")
+    boxes = []
+    for k, item in enumerate(p for p in obstacles.split(";") if p.strip()):
+        parts = item.replace(",", " ").split()
+        if len(parts) != 4:
+            raise ValueError(f"obstacle {k + 1}: expected x0,y0,x1,y1 in metres, found {item!r}")
+        x0, y0, x1, y1 = (_number(v, f"obstacle {k + 1}") for v in parts)
+        if not (x0 < x1 and y0 < y1):
+            raise ValueError(f"obstacle {k + 1}: expected x0 < x1 and y0 < y1, found {item!r}")
+        boxes.append((x0, y0, x1, y1))
+    return WorldChoice(size, boxes, bool(ghost))
 
 
 @dataclass
@@ -119,7 +205,9 @@ class Console:
         self.experiment_file: Path | None = None
         self.robots: list[RobotSetting] = []
         self.leader, self.follower = leader, follower
-        self.link_lost_age = LINK_LOST_AGE
+        self.world = WorldChoice()
+        self.hidden_version = -1
+        """Snapshots up to this version belong to an experiment no longer shown."""
         self.waypoints: dict[int, list] = {}
         """Waypoint lists being prepared per aircraft (the operator's draft, not yet sent)."""
         self.load_experiment(experiment)
@@ -137,7 +225,14 @@ class Console:
         """Load an experiment (file or example name); raises EdfError/FileNotFoundError."""
         path = resolve_experiment(ref)
         exp = read_edf(path)
+        if self.experiment is not None:
+            self.hidden_version = self.experiments.latest()[0]
         self.experiment, self.experiment_file = exp, path
+        self.world = WorldChoice.of(exp)
+        sim_path = getattr(getattr(exp, "sim", None), "path", None)
+        if sim_path in PATH_NAMES:
+            self.path = sim_path
+        self.history.clear()
         used = np.zeros(exp.n, dtype=bool)
         for stage in exp.stages:
             used |= stage.leaders != 0
@@ -168,7 +263,14 @@ class Console:
             time_scale=self.time_scale,
             robots=enabled,
             links=links,
+            world=self.world.world_config(),
         )
+
+    def real_links(self) -> list[str]:
+        """'robot N on URL' for each enabled robot the next run drives over a real link."""
+        return [
+            f"robot {r.number} on {r.link}" for r in self.robots if r.enabled and r.link != SIM_LINK
+        ]
 
     def start(self) -> None:
         self.history.clear()
@@ -179,29 +281,45 @@ class Console:
 
     def stage_status(self, snap: TickSnapshot | None) -> str:
         if snap is None:
-            return "running, waiting for data" if self.running else "idle (F5 runs)"
+            return "running, waiting for data" if self.running else "stopped · F5 runs"
         left = STAGE_SECONDS - (snap.t % STAGE_SECONDS)
-        state = "running" if self.running else "ended"
+        state = "running" if self.running else self.end_state()
         return f"stage {snap.stage}/9 {left:4.1f} s left · t {snap.t:5.1f} s · {state}"
+
+    def end_state(self) -> str:
+        """How the last run ended: 'stopped' (by the operator), 'failed' or 'ended'."""
+        service = self.experiments
+        result = getattr(service, "result", None)
+        if getattr(service, "error", None):
+            return "failed"
+        if result is not None and getattr(result, "stopped_early", False):
+            return "stopped"
+        return "ended"
 
     # --- links ---------------------------------------------------------------------------
     def lost_links(self, snap: TickSnapshot | None) -> list[str]:
-        """One line per link that is down: robots (from the run) and aircraft (telemetry age)."""
+        """One line per link that is down: robots (from the run) and aircraft (the station's
+        `link_state`, the one definition of a lost aircraft link)."""
         out = []
         if snap is not None and self.running:
             out += [f"robot {r}" for r in snap.lost_links]
         uav = self.uav
         if uav is not None:
-            now = uav.now()
-            for addr in list(uav.client.poll_addrs):
-                health = uav.client.link_health(addr)
-                age = health.age(now)
-                if math.isnan(age):
-                    if now > self.link_lost_age * 2:
-                        out.append(f"aircraft {addr} (never heard)")
-                elif age > self.link_lost_age:
-                    out.append(f"aircraft {addr} (no telemetry for {age:.0f} s)")
+            out += [f"aircraft {a}" for a in self.polled() if uav.link_state(a) == "lost"]
         return out
+
+    def polled(self) -> list[int]:
+        return list(self.uav.client.poll_addrs) if self.uav is not None else []
+
+    def airborne(self) -> list[int]:
+        """Aircraft flying now (quitting leaves them without this station)."""
+        if self.uav is None:
+            return []
+        return [
+            a
+            for a in sorted(set(self.polled()) | set(self.uav.store.addrs()))
+            if self.uav.airborne(a)
+        ]
 
     def follower_active(self) -> list[int]:
         """Aircraft flying in follower mode (they need this station as their leader source)."""

@@ -680,3 +680,32 @@ class UavStation:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    # interim (uavst): minimal alerts, link state and airborne until the station's own versions
+    # are merged (the lead keeps uavst's gcs/uav/station.py).
+    def link_state(self, addr: int) -> str:
+        if self.client.link_health(addr).last_telemetry != self.client.link_health(
+            addr
+        ).last_telemetry or self.store.latest(addr) is None:
+            return "unknown"
+        return "lost" if self.link_lost.get(addr) else "ok"
+
+    def airborne(self, addr: int) -> bool:
+        tel = self.store.latest(addr)
+        return tel is not None and bool(tel.std) and tel.airborne
+
+    def alerts(self) -> list:
+        from types import SimpleNamespace
+
+        acked = getattr(self, "_acked_upto", 0)
+        with self._lock:
+            numbered = list(enumerate(self.events, 1))
+        return [
+            SimpleNamespace(t=e.t, addr=e.addr, kind=e.kind, text=e.text, seq=i, alert=True)
+            for i, e in numbered
+            if i > acked and (e.kind in ("failsafe", "mode") or e.text.startswith("link lost"))
+        ]
+
+    def acknowledge_alerts(self, upto_seq: int | None = None) -> None:
+        last = len(self.events) if upto_seq is None else upto_seq
+        self._acked_upto = max(getattr(self, "_acked_upto", 0), last)

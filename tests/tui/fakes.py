@@ -95,6 +95,18 @@ class FixedExperiments:
 
 
 @dataclass
+class UavEvent:
+    """The station's event as common-interfaces.md gives it (t, addr, kind, text, seq, alert)."""
+
+    t: float
+    addr: int
+    kind: str
+    text: str
+    seq: int
+    alert: bool = False
+
+
+@dataclass
 class Record:
     t: float
     addr: int
@@ -130,18 +142,21 @@ def telemetry(addr: int) -> Telemetry:
         "pitch": math.radians(3.0),
         "battery": 12.1 - 0.1 * addr,
         "mode": 5 if addr == 1 else 16,
-        "system_status": (1 << 1) | (1 << 2) | (1 << 3) | (1 << 14),
+        "system_status": (1 << 1 if addr == 1 else 0) | (1 << 2) | (1 << 3) | (1 << 14),
         "failsafe_status": 0 if addr == 1 else 0b1000,
         "gps_sats": 9,
+        "throttle": 55 + addr,
     }
     nav = {
         "lat": 40.2338,
         "lon": -111.6585,
         "course": math.radians(87.0 + addr),
         "ground_speed": 12.5,
-        "current_command": 0,
-        "home_lat": 40.2338,
+        "current_command": 1,
+        "home_lat": 40.2338 - 0.001 * addr,
         "home_lon": -111.6585,
+        "desired_lat": 40.2338 + 0.002,
+        "desired_lon": -111.6585,
     }
     return Telemetry(addr, 99.7, 99.7, 99.7, std, nav)
 
@@ -151,6 +166,7 @@ class FixedUav:
 
     link = "sim://?clock=wall"
     world = None
+    follower = None
 
     def __init__(self) -> None:
         self.client = FixedClient()
@@ -167,11 +183,39 @@ class FixedUav:
             Record(70.3, 2, "follower waypoint", "pending"),
         ]
 
+        self.acked_upto = 0
+        self.lost: set[int] = set()
+        self.plans = {1: [object()] * 3}
+
     def now(self) -> float:
         return 100.0
 
     def telemetry(self, addr: int):
         return self.store.latest(addr)
+
+    def link_state(self, addr: int) -> str:
+        return "lost" if addr in self.lost else "ok"
+
+    def airborne(self, addr: int) -> bool:
+        return True
+
+    def alert(self, addr: int, kind: str, text: str) -> UavEvent:
+        """The station saw something the operator must acknowledge."""
+        event = UavEvent(99.0, addr, kind, text, len(self.events) + 1, True)
+        self.events.append(event)
+        return event
+
+    def __getattr__(self, name: str):
+        """Every other operation: refused (fixed data sends nothing)."""
+        from gcs.uav.station import OpResult
+
+        return lambda *args, **kwargs: OpResult(False, f"{name}: fixed data, nothing sent")
+
+    def alerts(self) -> list:
+        return [e for e in self.events if e.alert and e.seq > self.acked_upto]
+
+    def acknowledge_alerts(self, upto_seq: int | None = None) -> None:
+        self.acked_upto = max(self.acked_upto, len(self.events) if upto_seq is None else upto_seq)
 
     def close(self) -> None:
         pass

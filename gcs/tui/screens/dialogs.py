@@ -82,6 +82,10 @@ class FormScreen(ModalScreen[dict | None]):
                 yield Button("OK", variant="primary", id="ok", compact=True)
                 yield Button("Cancel", id="cancel", compact=True)
 
+    def on_mount(self) -> None:
+        if self.fields:
+            self.query_one(f"#f-{self.fields[0][0]}", Input).focus()
+
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id == "cancel":
             self.dismiss(None)
@@ -134,6 +138,10 @@ class RobotsScreen(ModalScreen[list[tuple[bool, str]] | None]):
                 yield Button("OK", variant="primary", id="ok", compact=True)
                 yield Button("Cancel", id="cancel", compact=True)
 
+    def on_mount(self) -> None:
+        if self.rows:
+            self.query_one(f"#en-{self.rows[0][0]}", Checkbox).focus()
+
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id == "cancel":
             self.dismiss(None)
@@ -144,6 +152,61 @@ class RobotsScreen(ModalScreen[list[tuple[bool, str]] | None]):
             link = self.query_one(f"#link-{number}", Input).value.strip() or "sim://"
             out.append((enabled, link))
         self.dismiss(out)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
+class WorldScreen(ModalScreen):
+    """The simulated world of the next run: arena WxH or none, obstacle boxes, ghost mode."""
+
+    BINDINGS = [Binding("escape", "cancel", "Cancel")]
+
+    def __init__(self, world):
+        super().__init__()
+        self.world = world
+
+    def compose(self) -> ComposeResult:
+        arena, boxes = self.world.texts()
+        with Vertical(classes="dialog wide"):
+            yield Label("Simulated world of the next run", classes="dialog-title")
+            with Horizontal(classes="form-row"):
+                yield Label("arena WxH m or none", classes="form-label")
+                yield Input(arena, id="w-arena", compact=True, classes="form-input")
+            with Horizontal(classes="form-row"):
+                yield Label("obstacles x0,y0,x1,y1;…", classes="form-label")
+                yield Input(boxes, id="w-obstacles", compact=True)
+            yield Checkbox("ghost: robots pass through each other", self.world.ghost, id="w-ghost")
+            yield Static("", id="w-error", classes="error")
+            with Horizontal(classes="dialog-buttons"):
+                yield Button("OK", variant="primary", id="ok", compact=True)
+                yield Button("Cancel", id="cancel", compact=True)
+
+    def on_mount(self) -> None:
+        self.query_one("#w-arena", Input).focus()
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        if event.button.id == "cancel":
+            self.dismiss(None)
+        else:
+            self.submit()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        self.submit()
+
+    def submit(self) -> None:
+        from gcs.tui.model import parse_world
+
+        try:
+            world = parse_world(
+                self.query_one("#w-arena", Input).value,
+                self.query_one("#w-obstacles", Input).value,
+                self.query_one("#w-ghost", Checkbox).value,
+            )
+        except ValueError as exc:
+            self.query_one("#w-error", Static).update(str(exc))
+            return
+        self.dismiss(world)
 
     def action_cancel(self) -> None:
         self.dismiss(None)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
-from textual.widgets import Button, DataTable, Log, Select
+from textual.widgets import Button, DataTable, RichLog, Select
 
 from controllers.base import CODE_NAMES
 from gcs.experiment.paths import PATH_NAMES
@@ -16,7 +16,6 @@ from gcs.tui.model import Console, fmt_time
 from gcs.tui.widgets.line import TextLine
 from gcs.tui.widgets.map import MapView, Robot, Scene, robot_colour
 from gcs.tui.widgets.plots import PLOT_COLOURS, LinePlot
-from sim.world import WorldConfig
 
 COLUMNS = [
     ("#", "robot", 1),
@@ -31,11 +30,15 @@ COLUMNS = [
 TRAIL_SECONDS = 8.0
 
 
-def arena() -> tuple[float, float, float, float]:
-    a = WorldConfig().arena
-    if isinstance(a, tuple | list) and len(a) == 4:
-        return tuple(float(v) for v in a)  # type: ignore[return-value]
-    half_w, half_h = (float(a[0]) / 2, float(a[1]) / 2) if len(a) == 2 else (2.5, 2.5)
+OPEN_EXTENT = 3.0
+"""Half-width (m) of the map when the arena has no walls."""
+
+
+def walls_of(arena: tuple[float, float] | None) -> tuple[float, float, float, float] | None:
+    """(xmin, xmax, ymin, ymax) of walls of width x height metres centred on the origin."""
+    if arena is None:
+        return None
+    half_w, half_h = float(arena[0]) / 2, float(arena[1]) / 2
     return (-half_w, half_w, -half_h, half_h)
 
 
@@ -50,7 +53,8 @@ def fmt(value: float, spec: str) -> str:
 
 def build_scene(snap: TickSnapshot | None, t: np.ndarray, xy: np.ndarray, walls) -> Scene:
     margin = 0.1
-    extent = (walls[0] - margin, walls[1] + margin, walls[2] - margin, walls[3] + margin)
+    box = walls or (-OPEN_EXTENT, OPEN_EXTENT, -OPEN_EXTENT, OPEN_EXTENT)
+    extent = (box[0] - margin, box[1] + margin, box[2] - margin, box[3] + margin)
     scene = Scene(extent=extent, walls=walls)
     if snap is None:
         return scene
@@ -78,7 +82,7 @@ class ExperimentsPane(Vertical):
         self.gcs = console
         self._rows: list[int] = []
         self._event_seq = 0
-        self.walls = arena()
+        self.walls = walls_of(console.world.arena)
         self.map_updates = 0
 
     def compose(self) -> ComposeResult:
@@ -104,13 +108,14 @@ class ExperimentsPane(Vertical):
             yield Button("Run", id="exp-run", variant="success", compact=True)
             yield Button("Stop", id="exp-stop", variant="error", compact=True)
             yield Button("Robots", id="exp-robots", compact=True)
+            yield Button("World", id="exp-world", compact=True)
         yield TextLine("", id="exp-status")
         with Horizontal(id="exp-body"):
             yield MapView(id="map")
             with Vertical(id="exp-side"):
                 yield DataTable(id="robot-table", cursor_type="none")
                 yield LinePlot(title="x, y (m) vs t (s)", id="xy-plot")
-                yield Log(id="event-log", max_lines=500)
+                yield RichLog(id="event-log", max_lines=500, wrap=True, markup=False, min_width=20)
 
     def on_mount(self) -> None:
         table = self.query_one("#robot-table", DataTable)
@@ -129,12 +134,34 @@ class ExperimentsPane(Vertical):
             table.add_row(str(number), "-", "-", "-", "-", "-", "-", "-", key=str(number))
 
     def refresh_status(self, snap: TickSnapshot | None) -> None:
+        """The run's state first (it must never be cut), then what the next run will be."""
         c = self.gcs
         exp = c.experiment
         links = {r.number: r.link for r in c.robots if r.enabled}
-        where = "simulator" if all(v == "sim://" for v in links.values()) else "robots"
-        head = f"{exp.name if exp else '-'} · {c.path} · {len(links)} on {where}"
-        self.query_one("#exp-status", TextLine).set(f"{head} · {c.stage_status(snap)}")
+        real = sum(v != "sim://" for v in links.values())
+        where = f"{real} on links" if real else "sim"
+        head = f"{exp.name if exp else '-'} {c.path}, {len(links)} robots ({where}), "
+        self.query_one("#exp-status", TextLine).set(
+            f"{c.stage_status(snap)} · {head}{c.world.summary()}"
+        )
+
+    def set_walls(self, arena: tuple[float, float] | None) -> None:
+        self.walls = walls_of(arena)
+        self.query_one("#map", MapView).set_scene(build_scene(None, np.zeros(0), None, self.walls))
+
+    def clear_live(self) -> None:
+        """Another experiment is loaded: no poses, trails or plots of the previous one."""
+        self.reset_rows()
+        self.set_walls(self.gcs.world.arena)
+        self.query_one("#xy-plot", LinePlot).show([])
+        self.query_one("#exp-path", Select).value = self.gcs.path
+        self.refresh_status(None)
+
+    def show_choice(self) -> None:
+        """Put the experiment picker back on the loaded experiment."""
+        current = self.gcs.experiment_file
+        if current is not None:
+            self.query_one("#exp-file", Select).value = str(current)
 
     # --- the tick ------------------------------------------------------------------------
     def update_live(
@@ -207,7 +234,9 @@ class ExperimentsPane(Vertical):
                 f"{fmt_time(e.wall_time)} {'!' if e.level == 'error' else ' '}{e.source}: {e.text}"
                 for e in new
             ]
-            self.query_one("#event-log", Log).write_lines(lines)
+            log = self.query_one("#event-log", RichLog)
+            for line in lines:
+                log.write(line)
 
     @staticmethod
     def code_legend(codes) -> str:

@@ -11,6 +11,7 @@ from collections import deque
 from collections.abc import Callable, Iterable
 
 import numpy as np
+from rich.text import Text
 from textual import work
 from textual.app import ComposeResult, SystemCommand
 from textual.binding import Binding
@@ -20,26 +21,36 @@ from textual.screen import ModalScreen
 from textual.widget import Widget
 from textual.widgets import Button, DataTable, Input, Label, Select, Static
 
-from gcs.tui.model import LINK_LOST_AGE, Console
+from gcs.tui.model import Console
 from gcs.tui.screens.dialogs import ConfirmScreen, FormScreen, MessageScreen
 from gcs.tui.widgets.plots import LinePlot
 from gcs.tui.widgets.tables import ThumbSyncedTable
 
 FIELDS = [
     ("alt", "altitude m"),
-    ("airspeed", "airspeed m/s"),
-    ("gs", "ground spd m/s"),
+    ("speed", "air/gnd m/s"),
     ("course", "course °"),
     ("att", "roll/pitch °"),
     ("battery", "battery V"),
     ("mode", "mode"),
-    ("gps", "GPS fix"),
-    ("home", "GPS home"),
+    ("gps", "GPS"),
+    ("lat", "lat °"),
+    ("lon", "lon °"),
+    ("home", "to home m"),
     ("wp", "waypoint"),
-    ("age", "link age s"),
-    ("failsafe", "failsafe"),
+    ("to_wp", "to wp m"),
+    ("link", "link"),
+    ("failsafe", "failsafes"),
 ]
-FAILSAFE_BITS = ["gps", "lowbat", "critbat", "comm", "alt"]
+TALL = {"failsafe": 2}
+"""Rows of more than one line: every failsafe named in full, two to a line."""
+VALUE_WIDTH = 14
+HISTORY_POINTS = 300
+"""Telemetry samples kept per aircraft for the plot (150 s at the default 0.5 s poll)."""
+COMMAND_ROWS = 40
+"""Commands kept in the table (the station keeps them all)."""
+FAILSAFE_NAMES = ["gps", "low bat", "crit bat", "comm", "alt"]
+"""Bits of 249's failsafe status word (drivers.commbox.packets.Failsafe), as shown."""
 OPERATIONS = [
     ("zero", "Zero prs", "Zero pressure"),
     ("sensors", "Sensors", "Check sensors"),
@@ -67,37 +78,78 @@ FAILSAFE_FORM = [
 ]
 
 
-def _f(v: float, spec: str) -> str:
+def _f(v: float | None, spec: str) -> str:
     return "-" if v is None or not math.isfinite(v) else format(v, spec)
 
 
+def _distance(tel, lat_key: str, lon_key: str) -> float:
+    """Metres from the aircraft to the point (lat_key, lon_key) of its navigation packet."""
+    from gcs.uav.station import latlon_offset
+
+    lat, lon = tel.nav.get(lat_key), tel.nav.get(lon_key)
+    if lat is None or lon is None or not math.isfinite(tel.lat) or (lat == 0.0 and lon == 0.0):
+        return math.nan
+    north, east = latlon_offset(tel.lat, tel.lon, float(lat), float(lon))
+    return math.hypot(north, east)
+
+
+def failsafe_text(bits: int) -> str:
+    names = [n for b, n in enumerate(FAILSAFE_NAMES) if bits >> b & 1]
+    if not names:
+        return "none"
+    return "\n".join(", ".join(names[k : k + 2]) for k in range(0, len(names), 2))
+
+
+def link_text(uav, addr: int) -> str:
+    state = uav.link_state(addr)
+    age = uav.client.link_health(addr).age(uav.now())
+    return {"ok": "ok", "lost": "LOST"}.get(state, "no data") + (
+        f" {age:.1f} s" if math.isfinite(age) else ""
+    )
+
+
 def telemetry_cells(uav, addr: int) -> dict[str, str]:
-    """The panel's values for one aircraft, as text with units in the row labels."""
+    """The panel's values for one aircraft, as text (units in the row labels)."""
     from drivers.commbox import packets as P
 
     tel = uav.telemetry(addr)
-    age = uav.client.link_health(addr).age(uav.now())
-    if tel is None:
-        return {key: "-" for key, _ in FIELDS} | {"age": _f(age, ".1f")}
+    if tel is None or not tel.std:
+        return {key: "-" for key, _ in FIELDS} | {"link": link_text(uav, addr)}
     roll, pitch = tel.get("roll"), tel.get("pitch")
     sats = tel.std.get("gps_sats", 0)
     fs = int(tel.std.get("failsafe_status", 0) or 0)
+    alt = _f(tel.alt, "6.1f") if tel.pressure_zeroed else _f(tel.alt, ".0f") + " not zeroed"
+    current = tel.nav.get("current_command")
+    plan = getattr(uav, "plans", {}).get(addr)
+    wp = "-" if current is None else f"{int(current) + 1} of {len(plan) if plan else '?'}"
+    course = math.degrees(tel.course) % 360 if math.isfinite(tel.course) else tel.course
     return {
-        "alt": _f(tel.alt, "6.1f"),
-        "airspeed": _f(tel.airspeed, "5.1f"),
-        "gs": _f(tel.ground_speed, "5.1f"),
-        "course": _f(
-            math.degrees(tel.course) % 360 if math.isfinite(tel.course) else tel.course, "5.0f"
-        ),
-        "att": f"{_f(math.degrees(roll), '4.0f')}/{_f(math.degrees(pitch), '3.0f')}",
+        "alt": alt,
+        "speed": f"{_f(tel.airspeed, '.1f')}/{_f(tel.ground_speed, '.1f')}",
+        "course": _f(course, "5.0f"),
+        "att": f"{_f(math.degrees(roll), '.0f')}/{_f(math.degrees(pitch), '.0f')}",
         "battery": _f(tel.get("battery"), "5.2f"),
         "mode": tel.mode_name,
-        "gps": f"{'3D' if tel.status(P.SS_GPS_LOCK) else 'no'} {sats} sats",
-        "home": "✓ set" if tel.home_set else "not set",
-        "wp": str(tel.nav.get("current_command", "-")),
-        "age": _f(age, ".1f") + (" LOST" if age > LINK_LOST_AGE else ""),
-        "failsafe": ",".join(n for b, n in enumerate(FAILSAFE_BITS) if fs >> b & 1) or "none",
+        "gps": f"{'3D' if tel.status(P.SS_GPS_LOCK) else 'no fix'} {sats} sats",
+        "lat": _f(tel.lat, ".6f"),
+        "lon": _f(tel.lon, ".6f"),
+        "home": _f(_distance(tel, "home_lat", "home_lon"), ".0f")
+        if tel.home_set
+        else "home not set",
+        "wp": wp,
+        "to_wp": _f(_distance(tel, "desired_lat", "desired_lon"), ".0f"),
+        "link": link_text(uav, addr),
+        "failsafe": failsafe_text(fs),
     }
+
+
+def throttle_text(uav, addr: int) -> str:
+    """Where the aircraft's throttle is, from its last telemetry (for the Manual question)."""
+    tel = uav.telemetry(addr)
+    value = tel.get("throttle") if tel is not None else math.nan
+    if not math.isfinite(value):
+        return "its throttle is not known (no telemetry)"
+    return f"its throttle is at {value:.0f} %"
 
 
 class RcPanel(Widget, can_focus=True):
@@ -129,12 +181,10 @@ class RcPanel(Widget, can_focus=True):
 
     def render(self) -> str:
         s = self.sticks
-        focus = (
-            "keys: ←→ ail ↑↓ elev PgUp/PgDn thr ,. rud" if self.has_focus else "focus here to fly"
-        )
+        focus = "←→ ail ↑↓ elev PgUp/PgDn thr ,. rud" if self.has_focus else "Tab here to fly RC"
         return (
-            f"RC % ail {s['aileron']:+4d} elev {s['elevator']:+4d} thr {s['throttle']:3d} "
-            f"rud {s['rudder']:+4d} {self.last}\n{focus}"
+            f"RC % ail {s['aileron']:+d} elev {s['elevator']:+d} thr {s['throttle']:d} "
+            f"rud {s['rudder']:+d} {self.last}\n{focus}"
         )
 
     def action_stick(self, name: str, delta: int) -> None:
@@ -307,6 +357,7 @@ class UavPane(Vertical):
         self.gcs = console
         self.history: dict[int, deque] = {}
         self._cmd_rows = 0
+        self._states: dict[int, str] = {}
         self._event_count = 0
         self.last_result = ""
         self.results: list = []
@@ -355,18 +406,17 @@ class UavPane(Vertical):
         if self.uav is None:
             return
         tel = self.query_one("#uav-telemetry", DataTable)
-        tel.add_column("", key="field", width=14)
-        tel.add_column("leader", key="leader", width=10)
-        tel.add_column("follower", key="follower", width=10)
+        tel.add_column("", key="field", width=11)
+        tel.add_column("leader", key="leader", width=VALUE_WIDTH)
+        tel.add_column("follower", key="follower", width=VALUE_WIDTH)
         for key, label in FIELDS:
-            tel.add_row(label, "-", "-", key=key)
+            tel.add_row(label, "-", "-", key=key, height=TALL.get(key, 1))
         cmds = self.query_one("#uav-commands", DataTable)
         for label, key, width in (
-            ("t s", "t", 6),
-            ("ac", "ac", 3),
-            ("command", "desc", 18),
-            ("state", "state", 8),
-            ("why", "why", 22),
+            ("t s", "t", 5),
+            ("ac", "ac", 2),
+            ("command", "desc", 13),
+            ("state", "state", 7),
         ):
             cmds.add_column(label, key=key, width=width)
 
@@ -388,20 +438,26 @@ class UavPane(Vertical):
         if uav is None:
             return
         tel_table = self.query_one("#uav-telemetry", DataTable)
+        grew = False
         for role in ("leader", "follower"):
             addr = self.addr(role)
             cells = telemetry_cells(uav, addr)
+            lost = uav.link_state(addr) == "lost"
             shown = self._shown.setdefault(role, {})
             for key, _ in FIELDS:
-                if shown.get(key) != cells[key]:
-                    shown[key] = cells[key]
-                    tel_table.update_cell(key, role, cells[key])
+                value = cells[key]
+                mark = ("dim " if lost and key != "link" else "") + value
+                if shown.get(key) != mark:
+                    shown[key] = mark
+                    style = "bold red" if key == "link" and lost else "dim" if lost else ""
+                    tel_table.update_cell(key, role, Text(value, style=style))
             t = uav.telemetry(addr)
             if t is not None and math.isfinite(t.t):
-                h = self.history.setdefault(addr, deque(maxlen=300))
+                h = self.history.setdefault(addr, deque(maxlen=HISTORY_POINTS))
                 if not h or t.t > h[-1][0]:
                     h.append((t.t, t.alt, t.airspeed))
-        if force or tick % max(1, round(hz / 2)) == 0:
+                    grew = True
+        if force or (grew and tick % max(1, round(hz / 2)) == 0):
             self.replot()
         self.update_commands()
         self.pull_events()
@@ -424,25 +480,37 @@ class UavPane(Vertical):
         self.query_one("#uav-plot", LinePlot).show(series)
 
     def update_commands(self) -> None:
+        """The newest COMMAND_ROWS commands (older rows are removed: the table stays small);
+        the line below gives the highlighted (else the newest) command in full."""
         uav = self.uav
         cmds = self.query_one("#uav-commands", DataTable)
-        with uav._lock:
-            records = list(uav.commands)
-        start = max(0, len(records) - 40)
-        for i in range(max(self._cmd_rows, start), len(records)):
-            r = records[i]
-            cmds.add_row(
-                f"{r.t:6.1f}", str(r.addr), r.desc[:18], r.state, r.reason[:22], key=str(i)
-            )
-        if len(records) > self._cmd_rows:
+        n = len(uav.commands)  # a list the station only appends to: no lock needed to read
+        first = max(0, n - COMMAND_ROWS)
+        records = uav.commands[first:n]
+        for i in range(max(self._cmd_rows, first), n):
+            r = records[i - first]
+            cmds.add_row(f"{r.t:5.0f}", str(r.addr), r.desc, r.state, key=str(i))
+            self._states[i] = r.state
+        for key in [k for k in self._states if k < first]:
+            del self._states[key]
+            if str(key) in cmds.rows:
+                cmds.remove_row(str(key))
+        if n > self._cmd_rows:
             cmds.move_cursor(row=cmds.row_count - 1)
             cmds.scroll_end(animate=False)
-        for i in range(max(start, self._cmd_rows - 12), min(self._cmd_rows, len(records))):
-            r = records[i]
-            if str(i) in cmds.rows:
+        for i in range(max(first, self._cmd_rows - 12), min(self._cmd_rows, n)):
+            r = records[i - first]
+            if self._states.get(i) != r.state and str(i) in cmds.rows:
+                self._states[i] = r.state
                 cmds.update_cell(str(i), "state", r.state)
-                cmds.update_cell(str(i), "why", r.reason[:22])
-        self._cmd_rows = len(records)
+        self._cmd_rows = n
+        detail = ""
+        if records:
+            row = cmds.cursor_row if 0 <= cmds.cursor_row < cmds.row_count else cmds.row_count - 1
+            key = int(cmds.coordinate_to_cell_key((row, 0)).row_key.value or n - 1)
+            r = records[key - first] if first <= key < n else records[-1]
+            why = f": {r.reason}" if r.reason else ""
+            detail = f"ac{r.addr} {r.desc} {r.state}{why}"
         logs = ", ".join(f"ac{a} {lg.lines} lines" for a, lg in uav.loggers.items()) or "off"
         fm = getattr(uav, "follower", None)
         follow = (
@@ -450,21 +518,25 @@ class UavPane(Vertical):
             if fm is not None and fm.active
             else "follower off"
         )
-        status = f"logging: {logs} · {follow}\n{self.last_result}"
+        status = f"{detail}\nlog: {logs} · {follow}\n{self.last_result}"
         if status != self._status:
             self._status = status
             self.query_one("#uav-status", Static).update(status)
 
     def pull_events(self) -> None:
+        """Copy the station's new events into the console's event log (no station lock: the
+        station only appends to its event list)."""
         uav = self.uav
         if uav is None:
             return
-        with uav._lock:
-            new = uav.events[self._event_count :]
-            self._event_count = len(uav.events)
+        n = len(uav.events)
+        new = uav.events[self._event_count : n]
+        self._event_count = n
         for e in new:
-            level = "error" if e.kind in ("failed", "refused", "link") else "info"
-            self.gcs.events.add(f"uav{e.addr}" if e.addr else "uav", e.text, level)
+            alert = getattr(e, "alert", False) or e.kind == "failsafe"
+            level = "error" if alert or e.kind in ("failed", "refused", "link") else "info"
+            text = e.text if e.text.startswith(e.kind) else f"{e.kind}: {e.text}"
+            self.gcs.events.add(f"uav{e.addr}" if e.addr else "uav", text, level)
 
     # --- operations ----------------------------------------------------------------------
     def run_op(
@@ -519,7 +591,9 @@ class UavPane(Vertical):
                     "land": f"Land aircraft {addr} at its GPS home?",
                     "loiter": f"Put aircraft {addr} in loiter?",
                     "nav": f"Fly aircraft {addr} along its waypoint list?",
-                    "manual": f"Hand aircraft {addr} to the RC sticks (manual)?",
+                    "manual": f"Hand aircraft {addr} to the RC sticks (manual)? "
+                    f"By telemetry {throttle_text(uav, addr)}; the RC throttle stick is at "
+                    f"{self.query_one(RcPanel).sticks['throttle']} %.",
                     "follow": f"Make aircraft {addr} follow aircraft {self.addr('leader')}?",
                     "unfollow": f"Stop following: aircraft {addr} will loiter.",
                 }[op]

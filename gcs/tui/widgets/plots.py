@@ -17,6 +17,8 @@ class LinePlot(PlotextPlot):
         super().__init__(**kwargs)
         self._title, self._xlabel = title, xlabel
         self.draws = 0
+        self.labels: list[str] = []
+        """Labels of the series drawn last."""
 
     def on_mount(self) -> None:
         self.show([])
@@ -35,5 +37,6 @@ class LinePlot(PlotextPlot):
                 plt.plot(
                     x[ok].tolist(), y[ok].tolist(), label=label, color=colour, marker="braille"
                 )
+        self.labels = [label for label, *_ in series]
         self.draws += 1
         self.refresh()
