@@ -20,7 +20,7 @@ from textual.app import App, ComposeResult, SystemCommand
 from textual.binding import Binding
 from textual.css.query import NoMatches
 from textual.screen import Screen
-from textual.widgets import Button, Footer, Select, Static, TabbedContent, TabPane
+from textual.widgets import Button, Footer, Select, Static, TabbedContent, TabPane, Tabs
 
 from gcs.experiment.edf import EdfError
 from gcs.tui.model import Console, console_uav_link
@@ -147,7 +147,14 @@ class GcsApp(App[int]):
 
     # --- actions -------------------------------------------------------------------------
     def action_tab(self, tab: str) -> None:
-        self.query_one("#tabs", TabbedContent).active = tab
+        """Show a tab whatever has focus: focus moves to the tab bar first, so a widget left
+        focused in the hidden pane cannot pull its own tab back."""
+        tabs = self.query_one("#tabs", TabbedContent)
+        if tabs.active == tab:
+            return
+        bar = tabs.query_one(Tabs)
+        bar.focus()
+        tabs.active = tab
 
     def action_acknowledge(self) -> None:
         """The operator has read the alerts shown: the banner keeps only the lost links."""
