@@ -1,92 +1,110 @@
-"""CPU of the console running headless with four robots and two aircraft live.
+"""CPU and memory of the real console (`gcs`) in a real terminal (tmux), with the example
+experiment running and the two simulated aircraft polled.
 
-    python bench/bench_console.py [--seconds 20] [--size 120x40] [--hz 10]
+    python bench/bench_console.py [--seconds 60] [--size 80x24] [--tab experiments|uav]
+                                  [--every 5] [--gcs PATH]
 
-Runs, for each visible tab (experiments, uav), the real app on the embedded simulators: the
-chapter2 experiment in real time (four AmigoBots, 10 Hz control) and two simulated aircraft on
-the wall clock polled by the CommBox client at its default period. It reports the process's CPU
-in percent of one core (everything in-process: simulators, client, runner and UI), the same
-services without the UI as a baseline, and the UI refresh rate actually achieved.
+Starts `gcs` in a detached tmux session of the given size in a temporary folder, presses F5
+(start the loaded experiment) and the tab key, then samples the process's CPU time and RSS
+from /proc every `--every` seconds. Prints each sample, the mean CPU in % of one core, RSS at
+the start and end, and the machine's load average (the machine may be shared: compare runs
+made together, not with figures from another day). The experiment restarts when it ends so
+that a soak keeps one running.
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
-import resource
+import os
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+TICKS = os.sysconf("SC_CLK_TCK")
+PAGE = os.sysconf("SC_PAGE_SIZE")
+TAB_KEYS = {"experiments": "F1", "editor": "F2", "uav": "F3", "logs": "F4"}
 
 
-def cpu_seconds() -> float:
-    ru = resource.getrusage(resource.RUSAGE_SELF)
-    return ru.ru_utime + ru.ru_stime
+def tmux(*args: str) -> str:
+    return subprocess.run(["tmux", *args], check=True, capture_output=True, text=True).stdout
 
 
-def services(logs: Path):
-    from gcs.tui.model import Console, console_uav_link
-    from gcs.uav.station import UavStation
-
-    uav = UavStation(console_uav_link("sim://"), logs_dir=logs)
-    uav.start_polling([1, 2])
-    console = Console(logs, "chapter2", "circle", uav=uav, duration=600.0)
-    return console, uav
+def cpu_rss(pid: int) -> tuple[float, float]:
+    """(CPU seconds, RSS MB) of one process."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    cpu = (int(fields[11]) + int(fields[12])) / TICKS
+    rss = int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * PAGE / 1e6
+    return cpu, rss
 
 
-def baseline(seconds: float, logs: Path) -> float:
-    console, _ = services(logs)
-    console.start()
-    time.sleep(1.0)
-    c0, t0 = cpu_seconds(), time.monotonic()
-    time.sleep(seconds)
-    cpu = (cpu_seconds() - c0) / (time.monotonic() - t0)
-    console.close()
-    return 100 * cpu
+def console_pid(pane_pid: int) -> int:
+    """The python process running gcs below the tmux pane's shell."""
+    for _ in range(100):
+        out = subprocess.run(
+            ["pgrep", "-P", str(pane_pid)], capture_output=True, text=True
+        ).stdout.split()
+        if out:
+            return int(out[0])
+        time.sleep(0.1)
+    raise RuntimeError("gcs did not start in tmux")
 
 
-async def with_ui(seconds: float, logs: Path, tab: str, size, hz: float) -> tuple[float, float]:
-    from gcs.tui.app import GcsApp
-
-    console, _ = services(logs)
-    app = GcsApp(console, tick_hz=hz)
-    console.start()
-    async with app.run_test(size=size) as pilot:
-        await pilot.press({"experiments": "f1", "uav": "f3", "editor": "f2", "logs": "f4"}[tab])
-        await pilot.pause(1.0)
-        ticks0, c0, t0 = app.ticks, cpu_seconds(), time.monotonic()
-        await asyncio.sleep(seconds)
-        wall = time.monotonic() - t0
-        cpu = (cpu_seconds() - c0) / wall
-        rate = (app.ticks - ticks0) / wall
-        assert console.running, "the experiment stopped during the measurement"
-        assert console.history.t, "no snapshots reached the UI"
-    return 100 * cpu, rate
+def screen(session: str) -> str:
+    return tmux("capture-pane", "-t", session, "-p")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--size", default="120x40")
-    ap.add_argument("--hz", default="5,10", help="UI tick rates to measure")
-    ap.add_argument("--tabs", default="experiments,uav")
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--size", default="80x24")
+    ap.add_argument("--tab", default="experiments", choices=sorted(TAB_KEYS))
+    ap.add_argument("--every", type=float, default=5.0, help="seconds between samples")
+    ap.add_argument("--gcs", default=str(Path(sys.executable).with_name("gcs")))
     args = ap.parse_args()
-    size = tuple(int(v) for v in args.size.split("x"))
+    if shutil.which("tmux") is None:
+        print("tmux is needed", file=sys.stderr)
+        return 2
+    width, height = args.size.split("x")
+    session = f"bench-console-{os.getpid()}"
     with tempfile.TemporaryDirectory() as tmp:
-        logs = Path(tmp) / "logs"
-        base = baseline(args.seconds, logs)
-        print(f"services alone (4 robots real time + 2 aircraft polled): {base:5.1f}% of one core")
-        for hz in (float(v) for v in args.hz.split(",")):
-            for tab in args.tabs.split(","):
-                cpu, rate = asyncio.run(with_ui(args.seconds, logs, tab, size, hz))
-                print(
-                    f"console headless {args.size}, {tab:11s} tab, asked {hz:g} Hz: "
-                    f"{cpu:5.1f}% of one core (UI share ~{cpu - base:4.1f}%), "
-                    f"refresh {rate:4.1f} Hz"
-                )
+        tmux("new-session", "-d", "-s", session, "-x", width, "-y", height, "-c", tmp, args.gcs)
+        try:
+            pane = int(tmux("display-message", "-p", "-t", session, "#{pane_pid}").strip())
+            pid = pane if Path(f"/proc/{pane}/cmdline").read_bytes().find(b"gcs") >= 0 else 0
+            pid = pid or console_pid(pane)
+            end = time.monotonic() + 60
+            while "F5" not in screen(session) and time.monotonic() < end:
+                time.sleep(0.5)
+            tmux("send-keys", "-t", session, "F5")
+            time.sleep(1.0)
+            tmux("send-keys", "-t", session, TAB_KEYS[args.tab])
+            time.sleep(2.0)
+            cpu0, rss0 = cpu_rss(pid)
+            t0 = time.monotonic()
+            last_cpu, last_t = cpu0, t0
+            print(f"  t s   CPU %   RSS MB   load  (gcs pid {pid}, {args.size}, {args.tab} tab)")
+            while time.monotonic() - t0 < args.seconds:
+                time.sleep(args.every)
+                cpu, rss = cpu_rss(pid)
+                now = time.monotonic()
+                load = os.getloadavg()[0]
+                pct = 100 * (cpu - last_cpu) / (now - last_t)
+                print(f"{now - t0:5.0f} {pct:7.1f} {rss:8.1f} {load:6.2f}", flush=True)
+                last_cpu, last_t = cpu, now
+                if "stopped · F5" in screen(session) or "ended" in screen(session):
+                    tmux("send-keys", "-t", session, "F5")  # keep an experiment running
+            wall = time.monotonic() - t0
+            mean = 100 * (cpu - cpu0) / wall
+            print(
+                f"mean CPU {mean:.1f} % of one core over {wall:.0f} s; RSS {rss0:.1f} -> "
+                f"{rss:.1f} MB; load average {os.getloadavg()} on {os.cpu_count()} cores"
+            )
+            print(screen(session))
+        finally:
+            subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
     return 0
 
 

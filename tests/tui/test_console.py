@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from textual.widgets import DataTable, Input, Static
+from textual.widgets import Input, Static
 
 from gcs.experiment.edf import read_edf
 from gcs.runner import RunConfig, run_experiment
@@ -13,11 +13,12 @@ from gcs.tui.screens.editor import EditorPane
 from gcs.tui.screens.logs import LogsPane
 from gcs.tui.widgets.map import MapView
 from gcs.tui.widgets.matrix import MatrixGrid
+from gcs.tui.widgets.tables import TextTable
 from tests.tui.conftest import wait_for, wait_workers
 
 
 def cells(app: GcsApp, column: str) -> list[str]:
-    table = app.query_one("#robot-table", DataTable)
+    table = app.query_one("#robot-table", TextTable)
     return [str(table.get_cell(row, column)) for row in ("1", "2", "3", "4")]
 
 
@@ -84,7 +85,7 @@ async def test_robot_table_dialog_disables_a_robot(robots_app):
         assert [r.enabled for r in app.gcs.robots][:4] == [True, False, True, True]
         assert app.gcs.robots[2].link == "tcp://127.0.0.1:8103"
         assert app.gcs.run_config().links == {3: "tcp://127.0.0.1:8103"}
-        assert app.query_one("#robot-table", DataTable).row_count == 3
+        assert app.query_one("#robot-table", TextTable).row_count == 3
 
 
 def test_parse_robot_links():

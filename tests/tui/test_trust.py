@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from types import SimpleNamespace
 
-from textual.widgets import DataTable, RichLog, Static
+from textual.widgets import RichLog, Static
 
 from gcs.tui.app import app_from_args
 from gcs.tui.model import WorldChoice, parse_world
@@ -13,6 +13,7 @@ from gcs.tui.screens.dialogs import ConfirmScreen, WorldScreen
 from gcs.tui.screens.uav import telemetry_cells
 from gcs.tui.widgets.map import MapView
 from gcs.tui.widgets.plots import LinePlot
+from gcs.tui.widgets.tables import TextTable
 from tests.tui.conftest import wait_for
 from tests.tui.fakes import FixedUav, fixed_app
 
@@ -119,7 +120,7 @@ async def test_uav_panel_dims_values_while_the_link_is_lost(workdir):
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.press("f3")
         await pilot.pause()
-        table = app.query_one("#uav-telemetry", DataTable)
+        table = app.query_one("#uav-telemetry", TextTable)
         assert table.get_cell("alt", "follower").style == ""
         app.gcs.uav.lost.add(2)
         app.tick()
@@ -151,7 +152,7 @@ async def test_switching_experiments_clears_map_and_plots(workdir):
         assert not app.query_one("#map", MapView).scene.robots
         assert not app.query_one("#map", MapView).scene.trails
         assert app.query_one("#xy-plot", LinePlot).labels == []
-        table = app.query_one("#robot-table", DataTable)
+        table = app.query_one("#robot-table", TextTable)
         assert all(str(table.get_cell(k, "x")) == "-" for k in table.rows)
 
 

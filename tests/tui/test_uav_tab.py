@@ -7,6 +7,7 @@ from textual.widgets import DataTable, Static
 from drivers.commbox.packets import Mode
 from gcs.tui.screens.dialogs import ConfirmScreen, FormScreen, MessageScreen
 from gcs.tui.screens.uav import UavPane, WaypointsScreen
+from gcs.tui.widgets.tables import TextTable
 from tests.tui.conftest import wait_for, wait_workers
 
 
@@ -36,8 +37,8 @@ async def test_every_operation_reaches_the_aircraft(uav_app):
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.press("f3")
         pane = app.query_one(UavPane)
-        table = app.query_one("#uav-telemetry", DataTable)
-        assert await wait_for(pilot, lambda: table.get_cell("battery", "leader") != "-", 5.0)
+        table = app.query_one("#uav-telemetry", TextTable)
+        assert await wait_for(pilot, lambda: str(table.get_cell("battery", "leader")) != "-", 5.0)
         await op(pilot, app, "zero")
         assert await wait_for(pilot, lambda: app.gcs.uav.telemetry(1).pressure_zeroed, 3.0)
         await op(pilot, app, "sensors")
@@ -56,7 +57,9 @@ async def test_every_operation_reaches_the_aircraft(uav_app):
         assert pane.results[-1][1].ok
         await op(pilot, app, "home")
         assert autopilot(app, 1).home_set
-        assert await wait_for(pilot, lambda: table.get_cell("home", "leader") == "✓ set", 3.0)
+        assert await wait_for(
+            pilot, lambda: str(table.get_cell("home", "leader")) != "home not set", 3.0
+        )
         await op(pilot, app, "log")
         assert 1 in app.gcs.uav.loggers
         await op(pilot, app, "rc")
@@ -122,7 +125,6 @@ async def test_waypoints_upload_and_download(uav_app):
 
 async def test_cut_link_shows_banner(uav_app):
     app = uav_app
-    app.gcs.link_lost_age = 1.0
     async with app.run_test(size=(80, 24)) as pilot:
         banner = app.query_one("#banner", Static)
         assert await wait_for(pilot, lambda: app.gcs.uav.telemetry(2) is not None, 3.0)

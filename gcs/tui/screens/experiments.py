@@ -7,7 +7,7 @@ import math
 import numpy as np
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
-from textual.widgets import Button, DataTable, RichLog, Select
+from textual.widgets import Button, RichLog, Select
 
 from controllers.base import CODE_NAMES
 from gcs.experiment.paths import PATH_NAMES
@@ -16,9 +16,10 @@ from gcs.tui.model import Console, fmt_time
 from gcs.tui.widgets.line import TextLine
 from gcs.tui.widgets.map import MapView, Robot, Scene, robot_colour
 from gcs.tui.widgets.plots import PLOT_COLOURS, LinePlot
+from gcs.tui.widgets.tables import TextTable
 
 COLUMNS = [
-    ("#", "robot", 1),
+    ("#", "robot", 2),
     ("x m", "x", 5),
     ("y m", "y", 5),
     ("θ °", "th", 4),
@@ -28,6 +29,11 @@ COLUMNS = [
     ("nbrs", "nbrs", 5),
 ]
 TRAIL_SECONDS = 8.0
+MAP_HZ = 2.5
+"""Map redraws per second: a robot at 0.3 m/s crosses a 0.17 m cell of an 80-column map in
+about half a second."""
+PLOT_HZ = 1.0
+"""x/y plot redraws per second (plotext is the costliest widget to draw)."""
 
 
 OPEN_EXTENT = 3.0
@@ -113,25 +119,22 @@ class ExperimentsPane(Vertical):
         with Horizontal(id="exp-body"):
             yield MapView(id="map")
             with Vertical(id="exp-side"):
-                yield DataTable(id="robot-table", cursor_type="none")
+                yield TextTable(COLUMNS, id="robot-table")
                 yield LinePlot(title="x, y (m) vs t (s)", id="xy-plot")
                 yield RichLog(id="event-log", max_lines=500, wrap=True, markup=False, min_width=20)
 
     def on_mount(self) -> None:
-        table = self.query_one("#robot-table", DataTable)
-        for label, key, width in COLUMNS:
-            table.add_column(label, key=key, width=width)
         self.reset_rows()
         self.refresh_status(None)
 
     # --- the robot table follows the loaded experiment -------------------------------------
     def reset_rows(self) -> None:
-        table = self.query_one("#robot-table", DataTable)
+        table = self.query_one("#robot-table", TextTable)
         table.clear()
         self._rows = [r.number for r in self.gcs.robots if r.enabled]
         self._shown: dict[int, dict[str, str]] = {}
         for number in self._rows:
-            table.add_row(str(number), "-", "-", "-", "-", "-", "-", "-", key=str(number))
+            table.add_row(str(number), str(number), *["-"] * (len(COLUMNS) - 1))
 
     def refresh_status(self, snap: TickSnapshot | None) -> None:
         """The run's state first (it must never be cut), then what the next run will be."""
@@ -172,16 +175,17 @@ class ExperimentsPane(Vertical):
         force: bool = False,
         hz: float = 5.0,
     ) -> None:
-        """The table and the map at up to 5 Hz (alternate ticks above that), the plot at
-        2 Hz; `force` draws everything now (the tab has just been shown)."""
+        """The table at up to 5 Hz (alternate ticks above that), the map at MAP_HZ, the plot
+        at PLOT_HZ; `force` draws everything now (the tab has just been shown)."""
         every = max(1, round(hz / 5))
-        plot_every = max(1, round(hz / 2))
+        map_every = max(1, round(hz / MAP_HZ))
+        plot_every = max(1, round(hz / PLOT_HZ))
         if force:
             changed = True
         if changed:
             self.refresh_status(snap)
         if snap is not None and changed and (force or every == 1 or tick % every == 1):
-            table = self.query_one("#robot-table", DataTable)
+            table = self.query_one("#robot-table", TextTable)
             for number in self._rows:
                 i = number - 1
                 if i >= len(snap.pose):
@@ -203,7 +207,7 @@ class ExperimentsPane(Vertical):
                     if shown.get(key) != value:
                         shown[key] = value
                         table.update_cell(str(number), key, value)
-        if changed and (force or tick % every == 0):
+        if changed and (force or tick % map_every == 0):
             t, xy = self.gcs.history.arrays()
             self.query_one("#map", MapView).set_scene(build_scene(snap, t, xy, self.walls))
             self.map_updates += 1

@@ -24,7 +24,7 @@ from textual.widgets import Button, DataTable, Input, Label, Select, Static
 from gcs.tui.model import Console
 from gcs.tui.screens.dialogs import ConfirmScreen, FormScreen, MessageScreen
 from gcs.tui.widgets.plots import LinePlot
-from gcs.tui.widgets.tables import ThumbSyncedTable
+from gcs.tui.widgets.tables import TextTable, ThumbSyncedTable
 
 FIELDS = [
     ("alt", "altitude m"),
@@ -45,6 +45,13 @@ FIELDS = [
 TALL = {"failsafe": 2}
 """Rows of more than one line: every failsafe named in full, two to a line."""
 VALUE_WIDTH = 14
+TELEMETRY_COLUMNS = [
+    ("", "field", 11),
+    ("leader", "leader", VALUE_WIDTH),
+    ("follower", "follower", VALUE_WIDTH),
+]
+PLOT_HZ = 1.0
+"""Altitude/airspeed plot redraws per second (telemetry comes every 0.5 s per aircraft)."""
 HISTORY_POINTS = 300
 """Telemetry samples kept per aircraft for the plot (150 s at the default 0.5 s poll)."""
 COMMAND_ROWS = 40
@@ -395,7 +402,7 @@ class UavPane(Vertical):
             for op, label, _ in OPERATIONS:
                 yield Button(label, id=f"op-{op}", compact=True, classes="op")
         with Horizontal(id="uav-body"):
-            yield DataTable(id="uav-telemetry", cursor_type="none")
+            yield TextTable(TELEMETRY_COLUMNS, id="uav-telemetry")
             with Vertical(id="uav-side"):
                 yield LinePlot(title="alt m / airspeed m/s", id="uav-plot")
                 yield ThumbSyncedTable(id="uav-commands", cursor_type="none")
@@ -405,12 +412,9 @@ class UavPane(Vertical):
     def on_mount(self) -> None:
         if self.uav is None:
             return
-        tel = self.query_one("#uav-telemetry", DataTable)
-        tel.add_column("", key="field", width=11)
-        tel.add_column("leader", key="leader", width=VALUE_WIDTH)
-        tel.add_column("follower", key="follower", width=VALUE_WIDTH)
+        tel = self.query_one("#uav-telemetry", TextTable)
         for key, label in FIELDS:
-            tel.add_row(label, "-", "-", key=key, height=TALL.get(key, 1))
+            tel.add_row(key, label, "-", "-", height=TALL.get(key, 1))
         cmds = self.query_one("#uav-commands", DataTable)
         for label, key, width in (
             ("t s", "t", 5),
@@ -437,7 +441,7 @@ class UavPane(Vertical):
         uav = self.uav
         if uav is None:
             return
-        tel_table = self.query_one("#uav-telemetry", DataTable)
+        tel_table = self.query_one("#uav-telemetry", TextTable)
         grew = False
         for role in ("leader", "follower"):
             addr = self.addr(role)
@@ -457,7 +461,7 @@ class UavPane(Vertical):
                 if not h or t.t > h[-1][0]:
                     h.append((t.t, t.alt, t.airspeed))
                     grew = True
-        if force or (grew and tick % max(1, round(hz / 2)) == 0):
+        if force or (grew and tick % max(1, round(hz / PLOT_HZ)) == 0):
             self.replot()
         self.update_commands()
         self.pull_events()
