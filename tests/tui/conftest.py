@@ -29,10 +29,14 @@ def robots_app(workdir):
     return build_app(logs_dir=workdir / "logs", uav_link=None, time_scale=4.0)
 
 
-def make_uav_app(workdir, state: str = "fresh"):
+def make_uav_app(workdir, state: str = "fresh", clock: str = "sim"):
+    """clock=sim: lock-step, simulated time advances only while an operation waits for its
+    acknowledgement or a test calls `wait_sim` (nothing waits on the wall clock)."""
     from gcs.uav.station import UavStation
 
-    uav = UavStation(f"sim://?clock=wall&state={state}", logs_dir=workdir / "logs", poll_period=0.2)
+    uav = UavStation(
+        f"sim://?clock={clock}&state={state}", logs_dir=workdir / "logs", poll_period=0.2
+    )
     uav.start_polling([1, 2])
     return build_app(logs_dir=workdir / "logs", uav=uav)
 
@@ -41,6 +45,12 @@ def make_uav_app(workdir, state: str = "fresh"):
 def uav_app(workdir):
     """The console on the simulated aircraft (wall clock, on the ground), no experiment."""
     return make_uav_app(workdir)
+
+
+@pytest.fixture
+def wall_uav_app(workdir):
+    """The console on the simulated aircraft on the wall clock (link faults in real time)."""
+    return make_uav_app(workdir, clock="wall")
 
 
 @pytest.fixture
@@ -61,3 +71,19 @@ async def wait_for(pilot, predicate, timeout: float = 5.0, step: float = 0.05) -
 
 async def wait_workers(app, timeout: float = 15.0) -> None:
     await asyncio.wait_for(app.workers.wait_for_complete(), timeout)
+
+
+async def wait_sim(pilot, predicate, sim_timeout: float = 30.0, wall_timeout: float = 30.0) -> bool:
+    """Lock-step UAV apps: advance simulated time in 0.1 s steps (only while no operation is
+    running: a running operation advances it itself) and let the app draw, until predicate()."""
+    app = pilot.app
+    uav = app.gcs.uav
+    end_sim, end_wall = uav.now() + sim_timeout, time.monotonic() + wall_timeout
+    while uav.now() < end_sim and time.monotonic() < end_wall:
+        if predicate():
+            return True
+        if not any(w.is_running for w in app.workers):
+            uav.run_for(0.1)
+            app.tick()
+        await pilot.pause()
+    return bool(predicate())

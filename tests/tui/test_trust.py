@@ -14,7 +14,7 @@ from gcs.tui.screens.uav import telemetry_cells
 from gcs.tui.widgets.map import MapView
 from gcs.tui.widgets.plots import LinePlot
 from gcs.tui.widgets.tables import TextTable
-from tests.tui.conftest import wait_for
+from tests.tui.conftest import wait_for, wait_sim
 from tests.tui.fakes import FixedUav, fixed_app
 
 
@@ -83,7 +83,7 @@ async def test_failsafe_alert_banner_until_acknowledged_and_in_event_log(workdir
 async def test_quit_with_aircraft_airborne_asks(airborne_app):
     app = airborne_app
     async with app.run_test(size=(80, 24)) as pilot:
-        assert await wait_for(pilot, lambda: app.gcs.airborne() == [1, 2], 5.0)
+        assert await wait_sim(pilot, lambda: app.gcs.airborne() == [1, 2])
         await pilot.press("ctrl+q")
         await pilot.pause()
         assert isinstance(app.screen, ConfirmScreen)

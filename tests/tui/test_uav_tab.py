@@ -8,7 +8,7 @@ from drivers.commbox.packets import Mode
 from gcs.tui.screens.dialogs import ConfirmScreen, FormScreen, MessageScreen
 from gcs.tui.screens.uav import UavPane, WaypointsScreen
 from gcs.tui.widgets.tables import TextTable
-from tests.tui.conftest import wait_for, wait_workers
+from tests.tui.conftest import wait_for, wait_sim, wait_workers
 
 
 async def op(pilot, app, name: str, confirm: bool | None = None, ok: bool = True):
@@ -22,7 +22,7 @@ async def op(pilot, app, name: str, confirm: bool | None = None, ok: bool = True
         await pilot.pause()
     if confirm is False:
         return None
-    assert await wait_for(pilot, lambda: len(pane.results) > before, 15.0), name
+    assert await wait_sim(pilot, lambda: len(pane.results) > before), name
     desc, result = pane.results[-1]
     assert result.ok == ok, f"{name}: {result.message}"
     return result
@@ -38,9 +38,9 @@ async def test_every_operation_reaches_the_aircraft(uav_app):
         await pilot.press("f3")
         pane = app.query_one(UavPane)
         table = app.query_one("#uav-telemetry", TextTable)
-        assert await wait_for(pilot, lambda: str(table.get_cell("battery", "leader")) != "-", 5.0)
+        assert await wait_sim(pilot, lambda: str(table.get_cell("battery", "leader")) != "-", 5.0)
         await op(pilot, app, "zero")
-        assert await wait_for(pilot, lambda: app.gcs.uav.telemetry(1).pressure_zeroed, 3.0)
+        assert await wait_sim(pilot, lambda: app.gcs.uav.telemetry(1).pressure_zeroed, 3.0)
         await op(pilot, app, "sensors")
         assert isinstance(app.screen, MessageScreen)
         lines = str(app.screen.query_one("#message-lines", Static).content)
@@ -51,13 +51,13 @@ async def test_every_operation_reaches_the_aircraft(uav_app):
         await pilot.pause()
         assert isinstance(app.screen, FormScreen)
         await pilot.click("#ok")
-        assert await wait_for(
+        assert await wait_sim(
             pilot, lambda: pane.results and pane.results[-1][0] == "failsafes", 15.0
         )
         assert pane.results[-1][1].ok
         await op(pilot, app, "home")
         assert autopilot(app, 1).home_set
-        assert await wait_for(
+        assert await wait_sim(
             pilot, lambda: str(table.get_cell("home", "leader")) != "home not set", 3.0
         )
         await op(pilot, app, "log")
@@ -112,12 +112,12 @@ async def test_waypoints_upload_and_download(uav_app):
         assert len(app.gcs.waypoints[1]) == 2
         pane = app.query_one(UavPane)
         await pilot.click("#wp-upload")
-        assert await wait_for(pilot, lambda: len(pane.results) == 1, 15.0)
+        assert await wait_sim(pilot, lambda: len(pane.results) == 1, 15.0)
         assert pane.results[-1][1].ok, pane.results[-1][1].message
         assert len(autopilot(app, 1).waypoints) == 2
         app.gcs.waypoints[1].clear()
         await pilot.click("#wp-download")
-        assert await wait_for(pilot, lambda: len(pane.results) == 2, 15.0)
+        assert await wait_sim(pilot, lambda: len(pane.results) == 2, 15.0)
         assert pane.results[-1][1].ok
         assert len(app.gcs.waypoints[1]) == 2
         assert screen.query_one("#wp-table", DataTable).row_count == 2
@@ -127,14 +127,19 @@ async def test_cut_link_shows_banner(uav_app):
     app = uav_app
     async with app.run_test(size=(80, 24)) as pilot:
         banner = app.query_one("#banner", Static)
-        assert await wait_for(pilot, lambda: app.gcs.uav.telemetry(2) is not None, 3.0)
+        assert await wait_sim(pilot, lambda: app.gcs.uav.telemetry(2) is not None, 3.0)
         assert not banner.display
         world = app.gcs.uav.world
         world.up_faults.cut = world.down_faults.cut = True
-        assert await wait_for(pilot, lambda: banner.display, 4.0)
+        assert await wait_sim(pilot, lambda: banner.display, 4.0)
         assert "LINK LOST" in str(banner.content) and "aircraft" in str(banner.content)
         world.up_faults.cut = world.down_faults.cut = False
-        assert await wait_for(pilot, lambda: not banner.display, 4.0)
+        # the link is back; the loss stays announced as an alert until acknowledged
+        assert await wait_sim(pilot, lambda: "LINK LOST" not in str(banner.content), 4.0)
+        assert banner.display and "link lost" in str(banner.content)
+        await pilot.press("f7")
+        await pilot.pause()
+        assert not banner.display
 
 
 async def test_follower_on_off_and_quit_asks_while_following(airborne_app):
@@ -145,12 +150,12 @@ async def test_follower_on_off_and_quit_asks_while_following(airborne_app):
         assert app.gcs.uav.follower.active
         assert autopilot(app, 2).mode == Mode.NAV  # steered by follower waypoints
         sent = app.gcs.uav.follower.sent
-        assert await wait_for(pilot, lambda: app.gcs.uav.follower.sent > sent, 3.0)
+        assert await wait_sim(pilot, lambda: app.gcs.uav.follower.sent > sent, 3.0)
         await op(pilot, app, "unfollow", confirm=True)
         assert app.gcs.uav.follower is None
         assert autopilot(app, 2).mode == Mode.LOITER
         await op(pilot, app, "follow", confirm=True)
-        assert await wait_for(pilot, lambda: app.gcs.follower_active() == [2], 3.0)
+        assert await wait_sim(pilot, lambda: app.gcs.follower_active() == [2], 3.0)
         await pilot.press("ctrl+q")
         await pilot.pause()
         assert isinstance(app.screen, ConfirmScreen)

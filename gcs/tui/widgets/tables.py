@@ -52,7 +52,9 @@ class TextTable(Widget):
 
     def update_cell(self, row: str, column: str, value: str | Text) -> None:
         cells = self.rows[row]
-        if cells.get(column) != value:
+        old = cells.get(column)
+        style = lambda v: v.style if isinstance(v, Text) else ""  # noqa: E731
+        if old != value or style(old) != style(value):  # Text equality ignores the base style
             cells[column] = value
             self.refresh()
 
