@@ -51,6 +51,7 @@ class GcsApp(App[int]):
         Binding("f7", "acknowledge", "Ack alerts", priority=True),
         Binding("ctrl+q", "quit", "Quit", priority=True),
         Binding("q", "quit", "Quit", show=False),
+        Binding("escape", "hide_keys", show=False),
         Binding("1", "tab('experiments')", show=False),
         Binding("2", "tab('editor')", show=False),
         Binding("3", "tab('uav')", show=False),
@@ -277,7 +278,15 @@ class GcsApp(App[int]):
 
         self.push_screen(ConfirmScreen("Quit? " + "; ".join(reasons) + ".", "Quit", "Stay"), answer)
 
+    def action_hide_keys(self) -> None:
+        """Esc closes the keys panel (opened from the command palette)."""
+        if self.screen.query("HelpPanel"):
+            self.action_hide_help_panel()
+
     # --- events from the panes -----------------------------------------------------------
+    def on_editor_pane_saved(self, event: EditorPane.Saved) -> None:
+        self.query_one(ExperimentsPane).refresh_choices()
+
     def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
         if event.pane.id == "logs":
             self.query_one(LogsPane).refresh_runs()

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from textual.app import ComposeResult, SystemCommand
 from textual.containers import Horizontal, Vertical
+from textual.message import Message
 from textual.widgets import Button, Input, Label, OptionList, Static
 
 from controllers.base import CODE_NAMES
@@ -29,6 +30,7 @@ from gcs.experiment.edf import (
     write_edf,
 )
 from gcs.tui.model import Console, display_path
+from gcs.tui.screens.dialogs import ConfirmScreen
 from gcs.tui.widgets.map import MapView, Robot, Scene, robot_colour
 from gcs.tui.widgets.matrix import MatrixGrid
 
@@ -141,6 +143,13 @@ def preview_scene(stage: Stage | None) -> Scene:
 
 class EditorPane(Horizontal):
     """Stages list and file on the left, the stage's fields in the middle, a preview right."""
+
+    class Saved(Message):
+        """An experiment file was written (the Experiments tab lists it at once)."""
+
+        def __init__(self, path: Path):
+            super().__init__()
+            self.path = path
 
     def __init__(self, console: Console, **kwargs):
         super().__init__(**kwargs)
@@ -317,7 +326,8 @@ class EditorPane(Horizontal):
         self.clear_errors()
 
     def save(self) -> Path | None:
-        """Apply the form to the selected stage, check everything, write; None on error."""
+        """Apply the form to the selected stage, check everything, write; None on error or
+        while the operator is asked whether to replace an existing file."""
         stage, errors = self.form_stage()
         if stage is None:
             self.show_errors(errors)
@@ -333,6 +343,19 @@ class EditorPane(Horizontal):
         path = Path(name)
         if path.suffix.lower() != ".edf":
             path = path.with_suffix(".edf")
+        if path.exists() and path != self.saved:
+
+            def answer(yes: bool | None) -> None:
+                if yes:
+                    self.write(path)
+
+            self.app.push_screen(
+                ConfirmScreen(f"{path.name} exists. Replace it?", "Replace", "Keep"), answer
+            )
+            return None
+        return self.write(path)
+
+    def write(self, path: Path) -> Path | None:
         exp = Experiment(path.stem, list(self.stages), str(path))
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -349,7 +372,15 @@ class EditorPane(Horizontal):
         self.saved = path
         self.query_one("#err-file", Static).update(f"saved {path.name}")
         self.gcs.events.add("editor", f"saved {path}")
+        self.post_message(self.Saved(path))
         return path
+
+    def unsaved(self) -> bool:
+        """The form differs from the highlighted stage as stored (or does not check)."""
+        if not self.stages:
+            return False
+        stage, errors = self.form_stage()
+        return bool(errors) or stage != self.stages[self.selected]
 
     def open(self) -> bool:
         name = self.query_one("#ed-file", Input).value.strip()
@@ -377,9 +408,23 @@ class EditorPane(Horizontal):
 
     def on_option_list_option_highlighted(self, event: OptionList.OptionHighlighted) -> None:
         i = event.option_index
-        if event.option_list.id == "ed-stages" and i < len(self.stages) and i != self.selected:
+        if event.option_list.id != "ed-stages" or i >= len(self.stages) or i == self.selected:
+            return
+        if not self.unsaved():
             self.selected = i
             self.show_stage(self.stages[i])
+            return
+        shown = self.selected
+
+        def answer(discard: bool | None) -> None:
+            if discard:
+                self.selected = i
+                self.show_stage(self.stages[i])
+            else:
+                event.option_list.highlighted = shown
+
+        question = f"Stage {shown + 1} has edits not applied (Repl keeps them). Discard them?"
+        self.app.push_screen(ConfirmScreen(question, "Discard", "Keep editing"), answer)
 
     def on_input_changed(self, event: Input.Changed) -> None:
         if event.input.id == "ed-n":

@@ -160,6 +160,16 @@ class ExperimentsPane(Vertical):
         self.query_one("#exp-path", Select).value = self.gcs.path
         self.refresh_status(None)
 
+    def refresh_choices(self) -> None:
+        """Offer every experiment file now on disk (a file just saved included)."""
+        select = self.query_one("#exp-file", Select)
+        current = select.value
+        choices = self.gcs.choices()
+        with select.prevent(Select.Changed):
+            select.set_options([(label, str(p)) for label, p in choices])
+            if any(str(p) == current for _, p in choices):
+                select.value = current
+
     def show_choice(self) -> None:
         """Put the experiment picker back on the loaded experiment."""
         current = self.gcs.experiment_file
