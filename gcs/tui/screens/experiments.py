@@ -143,7 +143,7 @@ class ExperimentsPane(Vertical):
         links = {r.number: r.link for r in c.robots if r.enabled}
         real = sum(v != "sim://" for v in links.values())
         where = f"{real} on links" if real else "sim"
-        head = f"{exp.name if exp else '-'} {c.path}, {len(links)} robots ({where}), "
+        head = f"{exp.name if exp else '-'} {c.path}, {len(links)} on {where}, "
         self.query_one("#exp-status", TextLine).set(
             f"{c.stage_status(snap)} · {head}{c.world.summary()}"
         )

@@ -46,7 +46,7 @@ TALL = {"failsafe": 2}
 """Rows of more than one line: every failsafe named in full, two to a line."""
 VALUE_WIDTH = 14
 TELEMETRY_COLUMNS = [
-    ("", "field", 11),
+    ("", "field", 12),
     ("leader", "leader", VALUE_WIDTH),
     ("follower", "follower", VALUE_WIDTH),
 ]
@@ -417,9 +417,9 @@ class UavPane(Vertical):
             tel.add_row(key, label, "-", "-", height=TALL.get(key, 1))
         cmds = self.query_one("#uav-commands", DataTable)
         for label, key, width in (
-            ("t s", "t", 5),
+            ("t s", "t", 4),
             ("ac", "ac", 2),
-            ("command", "desc", 13),
+            ("command", "desc", 12),
             ("state", "state", 7),
         ):
             cmds.add_column(label, key=key, width=width)
@@ -493,7 +493,7 @@ class UavPane(Vertical):
         records = uav.commands[first:n]
         for i in range(max(self._cmd_rows, first), n):
             r = records[i - first]
-            cmds.add_row(f"{r.t:5.0f}", str(r.addr), r.desc, r.state, key=str(i))
+            cmds.add_row(f"{r.t:4.0f}", str(r.addr), r.desc, r.state, key=str(i))
             self._states[i] = r.state
         for key in [k for k in self._states if k < first]:
             del self._states[key]
