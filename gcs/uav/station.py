@@ -684,9 +684,7 @@ class UavStation:
     # interim (uavst): minimal alerts, link state and airborne until the station's own versions
     # are merged (the lead keeps uavst's gcs/uav/station.py).
     def link_state(self, addr: int) -> str:
-        if self.client.link_health(addr).last_telemetry != self.client.link_health(
-            addr
-        ).last_telemetry or self.store.latest(addr) is None:
+        if self.store.latest(addr) is None:
             return "unknown"
         return "lost" if self.link_lost.get(addr) else "ok"
 
