@@ -137,6 +137,7 @@ async def test_event_log_shows_more_than_three_lines_at_120x40(workdir):
         await pilot.pause()
         log = app.query_one("#event-log", RichLog)
         assert log.scrollable_content_region.height > 3
+        assert len(log.lines) >= 5 and log.max_scroll_y == 0  # all five events in view
 
 
 async def test_switching_experiments_clears_map_and_plots(workdir):
