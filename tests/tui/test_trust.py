@@ -171,8 +171,10 @@ async def test_world_dialog_sets_the_next_runs_world(workdir):
         screen.query_one("#w-arena").value = "14x14"
         screen.query_one("#w-obstacles").value = "1,1,2,2; -3,-3,-2,-2.5"
         screen.query_one("#w-ghost").value = True
-        await pilot.click("#ok")
+        screen.query_one("#w-arena").focus()
+        await pilot.press("enter")  # Enter in a field submits the form
         await pilot.pause()
+        assert not isinstance(app.screen, WorldScreen), screen.query_one("#w-error").content
         world = app.gcs.run_config().world
         assert world.arena == (14.0, 14.0) and not world.robot_collisions
         assert world.obstacles == ((1, 1, 2, 2), (-3, -3, -2, -2.5))
