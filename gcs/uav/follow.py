@@ -1,9 +1,16 @@
 """Follower mode (thesis 5.4.4): the follower keeps station on the leader through waypoints
-sent once a second, each only after the previous one was acknowledged."""
+sent once a second, each only after the previous one was acknowledged.
+
+Guards (issue 12): following is refused, and a running follower is suspended (told to
+loiter where it is, at its altitude, with an alert saying why), while the leader is not
+airborne in nav or loiter, its link is lost, or a failsafe has fired on it; a suspended
+follower resumes only on the operator's command (`resume()`). No follower waypoint is ever
+below `alt_floor` metres above home."""
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,7 +18,18 @@ from controllers.follower import FollowerParams, course_rate, follower_waypoint
 from drivers.commbox import packets as P
 from drivers.commbox.packets import Mode, WpKind, WpSlot
 from gcs.logbook import LogWriter
-from gcs.uav.station import OpResult, UavStation, latlon_offset, offset_latlon
+from gcs.uav import limits
+from gcs.uav.geodesy import latlon_offset, offset_latlon
+from gcs.uav.results import OpResult
+from gcs.uav.watch import failsafe_names, mode_name
+
+if TYPE_CHECKING:
+    from gcs.uav.station import UavStation
+
+DEFAULT_ALT_FLOOR = 40.0
+"""m above home: the lowest altitude a follower is ever commanded to (`--min-alt`)."""
+LEADER_MODES = (Mode.NAV, Mode.LOITER)
+"""The modes a leader must be flying in for a follower to follow it."""
 
 WAYPOINT_COLUMNS = [
     "t",
@@ -36,8 +54,16 @@ class FollowerMode:
         params: FollowerParams | None = None,
         period: float = 1.0,
         leader_plan: list[P.Waypoint] | None = None,
+        alt_floor: float = DEFAULT_ALT_FLOOR,
     ) -> None:
         self.st = station
+        self.alt_floor = limits.check("follower_floor", alt_floor)
+        self.suspended = False
+        self.acked = 0
+        self.errors: list[float] = []
+        """Station-keeping error (m, from telemetry: follower to its slot) once a second."""
+        self.min_separation = math.inf
+        """Smallest leader-follower distance seen in telemetry (m)."""
         self.leader = leader
         self.follower = follower
         self.p = params or FollowerParams()
@@ -80,6 +106,29 @@ class FollowerMode:
             return 0.0
         return course_rate([t for t, _ in h], [c for _, c in h])
 
+    def leader_problem(self) -> str | None:
+        """Why the follower must not follow now (None: it may)."""
+        st, a = self.st, self.leader
+        if st.link_state(a) == "lost":
+            return f"leader {a} link lost"
+        tel = st.telemetry(a)
+        if tel is None or not tel.std or not tel.nav:
+            return f"no telemetry from leader {a}"
+        fs = int(tel.get("failsafe_status") or 0) if math.isfinite(tel.get("failsafe_status")) else 0
+        if fs:
+            return f"failsafe {', '.join(failsafe_names(fs))} fired on leader {a}"
+        if not tel.airborne:
+            return f"leader {a} is not airborne"
+        if tel.mode not in LEADER_MODES:
+            return f"leader {a} is in {mode_name(tel.mode)}, not nav or loiter"
+        for who, t in (("leader", tel), ("follower", st.telemetry(self.follower))):
+            if t is not None and t.nav:
+                try:
+                    limits.check_position(t.lat, t.lon, f"the {who}'s reported position")
+                except limits.LimitError as exc:
+                    return str(exc)
+        return None
+
     def enable(self) -> OpResult:
         st = self.st
         st.start_polling(sorted({*st.client.poll_addrs, self.leader, self.follower}))
@@ -101,14 +150,27 @@ class FollowerMode:
                     "airspeed m/s, lat/lon deg, radius m, e_along/e_cross/distance m",
                 ],
             )
-        st.fresh_telemetry(self.follower)
-        tel = st.fresh_telemetry(self.leader)
-        if tel is None or not tel.nav or math.isnan(tel.lat):
-            return OpResult(False, f"no telemetry from leader {self.leader}")
+        st.fresh_telemetry(self.follower, max_age=0.0)
+        st.fresh_telemetry(self.leader, max_age=0.0)
+        r = self._start()
+        if r:
+            st._event(self.follower, "follower", f"follower enabled on leader {self.leader}")
+        return r
+
+    def _start(self) -> OpResult:
+        """Checks the guards, sends the first waypoint and, once acked, navigation."""
+        st = self.st
+        problem = self.leader_problem()
+        if problem is not None:
+            st._event(self.follower, "refused", f"follow refused: {problem}")
+            return OpResult(False, f"follow refused: {problem}")
         wp = self._compute(st.now())
         if wp is None:
             return OpResult(False, f"follower not enabled: {self.stop_reason}")
-        cmd = st.goto(self.follower, wp[0], wait=True)
+        try:
+            cmd = st.goto(self.follower, wp[0], wait=True)
+        except limits.LimitError as exc:
+            return st.refuse(self.follower, "follower waypoint", exc)
         self._log_sent(st.now(), wp, cmd)
         if not cmd.ok:
             return OpResult(False, f"first follower waypoint failed: {cmd.reason}")
@@ -116,10 +178,20 @@ class FollowerMode:
         if not r:
             return r
         self.active = True
+        self.suspended = False
         self._next = st.now() + self.period
-        st.tickers.append(self.tick)
-        st._event(self.follower, "follower", f"follower enabled on leader {self.leader}")
+        if self.tick not in st.tickers:
+            st.tickers.append(self.tick)
         return OpResult(True, f"aircraft {self.follower} following aircraft {self.leader}")
+
+    def resume(self) -> OpResult:
+        """The operator's command to follow again after a suspension (guards checked anew)."""
+        if self.active:
+            return OpResult(True, f"aircraft {self.follower} is following already")
+        r = self._start()
+        if r:
+            self.st._event(self.follower, "follower", "follower resumed by the operator")
+        return r
 
     def _compute(self, now: float):
         st = self.st
@@ -160,7 +232,7 @@ class FollowerMode:
             WpSlot.GOTO,
             0,
             WpKind.WAYPOINT,
-            float(out["alt"][0]),
+            max(float(out["alt"][0]), self.alt_floor),
             float(out["airspeed"][0]),
             la,
             lo,
@@ -190,7 +262,16 @@ class FollowerMode:
             "leader_switch_radius": plan[i].radius,
         }
 
+    def check(self, now: float) -> None:
+        """Every station tick: suspend at once when a guard fails."""
+        if not self.active:
+            return
+        problem = self.leader_problem()
+        if problem is not None:
+            self.suspend(problem)
+
     def tick(self, now: float) -> None:
+        self.check(now)
         if not self.active or now < self._next:
             return
         self._next += self.period
@@ -198,12 +279,23 @@ class FollowerMode:
             self._next = now + self.period
         res = self._compute(now)
         if res is None:
-            self.stop(self.stop_reason)
+            self.suspend(self.stop_reason)
             return
+        out = res[1]
+        e = math.hypot(float(out["e_along"][0]), float(out["e_cross"][0]))
+        if math.isfinite(e):
+            self.errors.append(e)
+        d = float(out["distance"][0])
+        if math.isfinite(d):
+            self.min_separation = min(self.min_separation, d)
         if self.pending is not None and not self.pending.done:
             self.skipped += 1  # previous not acknowledged yet: never send over it
             return
-        cmd = self.st.goto(self.follower, res[0], wait=False)
+        try:
+            cmd = self.st.goto(self.follower, res[0], wait=False)
+        except limits.LimitError as exc:
+            self.suspend(f"follower waypoint cannot be flown: {exc}")
+            return
         self._log_sent(now, res, cmd)
 
     def _log_sent(self, t: float, res, cmd) -> None:
@@ -228,27 +320,49 @@ class FollowerMode:
                 return
             if kind == "acked":
                 row[6] = now
+                self.acked += 1
             if kind in ("acked", "failed", "refused") and self.wp_log is not None:
                 self.wp_log.write_row(row)
                 self.st.client.listeners.remove(done)
 
         self.st.client.listeners.append(done)
 
+    def _halt(self) -> None:
+        self.active = False
+        if self.tick in self.st.tickers:
+            self.st.tickers.remove(self.tick)
+
+    def suspend(self, reason: str) -> None:
+        """A guard failed: loiter where it is at its altitude (not blocking), alert, and wait
+        for the operator to resume."""
+        if not self.active:
+            return
+        self._halt()
+        self.suspended = True
+        self.stop_reason = reason
+        self.st.send(self.follower, P.ModeCmd(Mode.LOITER), "mode loiter", wait=False)
+        ft = self.st.telemetry(self.follower)
+        at = f" at {ft.alt:.0f} m" if ft is not None and math.isfinite(ft.alt) else ""
+        self.st._event(
+            self.follower,
+            "follower",
+            f"follower suspended: {reason}; aircraft {self.follower} loitering{at} "
+            "until the operator resumes",
+            alert=True,
+        )
+
     def stop(self, reason: str) -> None:
         """Stop sending and command the follower to loiter (without blocking)."""
         if not self.active:
             return
-        self.active = False
-        if self.tick in self.st.tickers:
-            self.st.tickers.remove(self.tick)
-        self.st.client.submit(self.follower, P.ModeCmd(Mode.LOITER), desc="mode loiter")
+        self._halt()
+        self.stop_reason = reason
+        self.st.send(self.follower, P.ModeCmd(Mode.LOITER), "mode loiter", wait=False)
         self.st._event(self.follower, "follower", f"follower stopped: {reason}; loitering")
 
     def disable(self) -> OpResult:
-        if self.active:
-            self.active = False
-            if self.tick in self.st.tickers:
-                self.st.tickers.remove(self.tick)
+        self._halt()
+        self.suspended = False
         r = self.st.set_mode(self.follower, Mode.LOITER)
         self.st._event(self.follower, "follower", "follower disabled by the operator")
         return r
@@ -259,6 +373,25 @@ class FollowerMode:
         if self.wp_log is not None:
             self.wp_log.close()
             self.wp_log = None
+
+
+    def summary(self) -> list[str]:
+        """The end-of-run lines of `gcs uav follow`: never "nan" (n/a and why instead)."""
+        n = len(self.errors)
+        if n:
+            keep = f"RMS {rms(self.errors):.1f} m, worst {max(self.errors):.1f} m ({n} samples)"
+        else:
+            keep = "n/a (the follower never flew a full second in formation)"
+        sep = (
+            f"{self.min_separation:.1f} m"
+            if math.isfinite(self.min_separation)
+            else "n/a (no leader and follower telemetry at the same time)"
+        )
+        return [
+            f"station-keeping error: {keep}",
+            f"minimum separation: {sep}",
+            f"waypoints acknowledged: {self.acked} of {self.sent} sent",
+        ]
 
 
 def rms(x) -> float:
@@ -316,7 +449,9 @@ def prepare_aircraft(
                 return False
             return math.hypot(*latlon_offset(t.lat, t.lon, la, lo)) < 65.0  # on its orbit
 
-        ok = st.wait_until(ready, 180.0)
+        ok = st.wait_until(lambda: ready() or st.link_state(addr) == "lost", 180.0)
+        if st.link_state(addr) == "lost":
+            return OpResult(False, f"aircraft {addr}: link lost during take-off")
         if not ok:
             return OpResult(False, f"aircraft {addr}: did not reach {alt:.0f} m after take-off")
     return OpResult(True, f"aircraft {addr}: ready at {st.telemetry(addr).alt:.0f} m")
@@ -330,13 +465,15 @@ def start_formation(
     plan: list[P.Waypoint] | None = None,
     alt: float = 80.0,
     comm_timeout: float = 10.0,
+    alt_floor: float = DEFAULT_ALT_FLOOR,
 ) -> tuple[OpResult, FollowerMode]:
     """Preflight and take off both aircraft as needed, start the leader's plan, enable the
     follower. Returns the result of enabling and the FollowerMode."""
-    fm = FollowerMode(st, leader, follower, params)
+    fm = FollowerMode(st, leader, follower, params, alt_floor=alt_floor)
     st.start_polling(sorted({*st.client.poll_addrs, leader, follower}))
     # the follower climbs out over a point 150 m south of the leader's, for separation
-    for addr, a, off in ((leader, alt, (0.0, 0.0)), (follower, alt + params.above, (-150.0, 0.0))):
+    f_alt = max(alt + params.above, alt_floor)
+    for addr, a, off in ((leader, alt, (0.0, 0.0)), (follower, f_alt, (-150.0, 0.0))):
         r = prepare_aircraft(st, addr, a, comm_timeout=comm_timeout, offset=off)
         if not r:
             return r, fm

@@ -21,32 +21,20 @@ from drivers.commbox import packets as P
 from drivers.commbox.client import CmdState, Command, CommBoxClient
 from drivers.commbox.packets import COMMBOX_ADDR, Mode, WpKind, WpSlot
 from drivers.commbox.transport import TransportError, open_transport
+from gcs.uav import limits
+from gcs.uav.events import Event, EventLog
+from gcs.uav.geodesy import EARTH_R, latlon_offset, offset_latlon
+from gcs.uav.linkstate import LOST, OK, LinkMonitor
+from gcs.uav.results import OpResult
+from gcs.uav.scribe import Scribe
 from gcs.uav.telemetry import Telemetry, TelemetryLogger, TelemetryStore
+from gcs.uav.watch import ModeWatch, failsafe_names, mode_name
+
+__all__ = ["EARTH_R", "Event", "OpResult", "UavStation", "latlon_offset", "offset_latlon"]
 
 SENSOR_NAMES = {s: s.name.lower() for s in P.Sensor}
-EARTH_R = 6378137.0
-
-
-@dataclass
-class OpResult:
-    ok: bool
-    message: str
-    data: object = None
-
-    @property
-    def status(self) -> int:
-        return 0 if self.ok else 1
-
-    def __bool__(self) -> bool:
-        return self.ok
-
-
-@dataclass
-class Event:
-    t: float
-    addr: int
-    kind: str
-    text: str
+FLYING_MODES = (Mode.NAV, Mode.LOITER)
+"""Modes a leader may be in for a follower to fly on it."""
 
 
 @dataclass
@@ -65,21 +53,6 @@ class CommandRecord:
     @property
     def reason(self) -> str:
         return self.cmd.reason
-
-
-def latlon_offset(lat: float, lon: float, lat0: float, lon0: float) -> tuple[float, float]:
-    """North/east metres of (lat, lon) from (lat0, lon0), flat earth."""
-    return (
-        math.radians(lat - lat0) * EARTH_R,
-        math.radians(lon - lon0) * EARTH_R * math.cos(math.radians(lat0)),
-    )
-
-
-def offset_latlon(lat: float, lon: float, north: float, east: float) -> tuple[float, float]:
-    return (
-        lat + math.degrees(north / EARTH_R),
-        lon + math.degrees(east / (EARTH_R * math.cos(math.radians(lat)))),
-    )
 
 
 class UavStation:
@@ -123,16 +96,19 @@ class UavStation:
             seed=seed,
         )
         self.store = TelemetryStore()
-        self.events: list[Event] = []
+        self.scribe = Scribe(threaded=not self.lockstep)
+        """Every disk write goes through it: polling never waits behind a file."""
+        self.eventlog = EventLog(self.now, self.scribe)
+        self._lock = self.eventlog.lock
+        self.events: list[Event] = self.eventlog.events
+        self.links = LinkMonitor(poll_period)
+        self.watch = ModeWatch()
         self.commands: list[CommandRecord] = []
         self.loggers: dict[int, TelemetryLogger] = {}
         self.logs_dir = Path(logs_dir)
         self.run_name = run_name
         self.run_folder: Path | None = None
-        self._lock = threading.RLock()
         self.tickers: list = []
-        self.link_lost: dict[int, bool] = {}
-        self._events_file = None
         self._tick_stop = threading.Event()
         self.client.listeners.append(self._on_client)
         self.tickers.append(self._watch_links)
@@ -168,21 +144,35 @@ class UavStation:
             except Exception as exc:  # noqa: BLE001 - keep the station alive, report it
                 self._event(0, "error", f"station tick failed: {exc!r}")
 
+    def _misses(self, addr: int) -> int:
+        return self.client.link_health(addr).poll_losses
+
     def _watch_links(self, now: float) -> None:
-        """Lost link = no telemetry for two polling periods (plus one poll timeout)."""
-        limit = 2 * self.client.poll_period + self.client.poll_timeout
-        for addr in list(self.client.poll_addrs):
-            h = self.client.link_health(addr)
-            since = h.last_telemetry if h.last_telemetry == h.last_telemetry else None
-            if since is None:
-                continue
-            lost = now - since > limit
-            if lost and not self.link_lost.get(addr):
-                self.link_lost[addr] = True
-                self._event(addr, "link", f"link lost: no telemetry for {now - since:.1f} s")
-            elif not lost and self.link_lost.get(addr):
-                self.link_lost[addr] = False
+        """Report each change of `link_state` (the one definition, gcs.uav.linkstate)."""
+        for addr in sorted(set(self.client.poll_addrs) | self.client.known):
+            new = self.links.transition(addr, now, self._misses(addr))
+            if new == LOST:
+                age = self.links.age(addr, now)
+                self._event(addr, "link", f"link lost: no telemetry for {age:.1f} s", alert=True)
+            elif new == OK:
                 self._event(addr, "link", "link recovered: telemetry resumed")
+
+    def link_state(self, addr: int) -> str:
+        """"ok", "lost" or "unknown" (no telemetry yet): see gcs.uav.linkstate."""
+        return self.links.evaluate(addr, self.now(), self._misses(addr))
+
+    def airborne(self, addr: int) -> bool:
+        """The aircraft is flying, by its last telemetry (False when none)."""
+        tel = self.store.latest(addr)
+        return tel is not None and bool(tel.std) and tel.airborne
+
+    def alerts(self) -> list[Event]:
+        """Unacknowledged alerts (failsafes, uncommanded modes, lost links, suspensions)."""
+        return self.eventlog.alerts()
+
+    def acknowledge_alerts(self, upto_seq: int | None = None) -> None:
+        """Acknowledge alerts up to `upto_seq` (None: all so far)."""
+        self.eventlog.acknowledge(upto_seq)
 
     def run_for(self, seconds: float) -> None:
         """Keep the link running (polling, logging) for `seconds` of station time."""
@@ -212,39 +202,53 @@ class UavStation:
             cmd.wait(None if cmd.guaranteed else bound)
         if not cmd.done:
             self.client.cancel(cmd, "station gave up waiting")
+            if isinstance(cmd.packet, P.ModeCmd):
+                self.watch.not_commanded(cmd.addr, cmd.packet.mode)
 
     # --- events --------------------------------------------------------------------------
-    def _event(self, addr: int, kind: str, text: str) -> None:
-        with self._lock:
-            ev = Event(self.now(), addr, kind, text)
-            self.events.append(ev)
-            if self._events_file is not None:
-                self._events_file.write(f"{ev.t:.3f} {addr} {kind} {text}\n")
-                self._events_file.flush()
+    def _event(self, addr: int, kind: str, text: str, alert: bool = False) -> Event:
+        return self.eventlog.add(addr, kind, text, alert)
 
     def _on_client(self, kind: str, addr: int, obj, t: float) -> None:
+        """Runs on the polling thread: memory only; files go through the scribe."""
         if kind in ("std", "nav"):
             self.store.update(addr, kind, obj, t)  # type: ignore[arg-type]
+            self.links.telemetry(addr, t, self._misses(addr))
+            if kind == "std":
+                for f in self.watch.telemetry(addr, obj):  # type: ignore[arg-type]
+                    self._event(addr, f.kind, f.text, alert=f.alert)
         elif kind == "cycle":
             lg = self.loggers.get(addr)
             tel = self.store.latest(addr)
             if lg is not None and tel is not None:
-                lg.write(tel, t)
-        elif kind == "refused":
-            self._event(addr, "refused", f"{obj.desc}: {obj.reason}")
-        elif kind == "failed":
-            self._event(addr, "failed", obj.reason)
+                lg.lines += 1
+                self.scribe.submit(lg.write_row, tel.row(t))
+        elif kind in ("refused", "failed"):
+            if isinstance(obj.packet, P.ModeCmd):
+                self.watch.not_commanded(addr, obj.packet.mode)
+            text = f"{obj.desc}: {obj.reason}" if kind == "refused" else obj.reason
+            self._event(addr, kind, text)
         elif kind == "error":
+            self.links.link_failed(t)
             self._event(addr, "link", str(obj))
 
     # --- sending -------------------------------------------------------------------------
-    def send(self, addr: int, packet: P.Packet, desc: str, **kw) -> Command:
-        """Queue one packet and wait for its acknowledgement (or failure)."""
+    def send(self, addr: int, packet: P.Packet, desc: str, wait: bool = True, **kw) -> Command:
+        """Queue one packet and (unless `wait` is False) wait for its acknowledgement."""
+        if isinstance(packet, P.ModeCmd):
+            self.watch.commanded(addr, packet.mode)
         cmd = self.client.submit(addr, packet, desc=desc, **kw)
         with self._lock:
             self.commands.append(CommandRecord(self.now(), addr, desc, cmd))
-        self._wait(cmd)
+        if wait:
+            self._wait(cmd)
         return cmd
+
+    def refuse(self, addr: int, what: str, exc: Exception) -> OpResult:
+        """A value that cannot be flown: refused before anything is sent, and said so."""
+        text = f"{what} refused before sending: {exc}"
+        self._event(addr, "refused", text)
+        return OpResult(False, f"aircraft {addr}: {text}")
 
     def _result(self, cmd: Command, ok_msg: str, data=None) -> OpResult:
         if cmd.state == CmdState.ACKED:
@@ -262,10 +266,17 @@ class UavStation:
     def telemetry(self, addr: int) -> Telemetry | None:
         return self.store.latest(addr)
 
-    def fresh_telemetry(self, addr: int, timeout: float = 3.0) -> Telemetry | None:
-        """Latest telemetry, polling briefly if none has arrived yet."""
+    def fresh_telemetry(
+        self, addr: int, timeout: float = 3.0, max_age: float = 2.0
+    ) -> Telemetry | None:
+        """Latest telemetry no older than `max_age` s, polling briefly for it if needed."""
         tel = self.store.latest(addr)
-        if tel is not None and tel.nav and tel.std and self.now() - min(tel.t_nav, tel.t_std) < 2:
+        if (
+            tel is not None
+            and tel.nav
+            and tel.std
+            and self.now() - min(tel.t_nav, tel.t_std) < max_age
+        ):
             return tel
         t_req = self.now()
         self._poll_until(
@@ -339,11 +350,7 @@ class UavStation:
                 self.run_folder = self.logs_dir / f"{stamp}-{self.run_name}"
                 self.run_folder.mkdir(parents=True, exist_ok=True)
                 (self.run_folder / "metadata.txt").write_text(f"link {self.link}\n")
-            self._events_file = open(self.run_folder / "events.txt", "a", encoding="ascii")  # noqa: SIM115
-            self._events_file.write("% t aircraft kind text (station events)\n")
-            for ev in self.events:
-                self._events_file.write(f"{ev.t:.3f} {ev.addr} {ev.kind} {ev.text}\n")
-            self._events_file.flush()
+            self.eventlog.open_file(self.run_folder)
         return self.run_folder
 
     def start_telemetry_log(self, addr: int, role: str = "") -> OpResult:
@@ -361,7 +368,8 @@ class UavStation:
         lg = self.loggers.pop(addr, None)
         if lg is None:
             return OpResult(False, f"aircraft {addr}: no telemetry log running")
-        lg.close()
+        self.scribe.submit(lg.close)
+        self.scribe.sync()
         self._event(addr, "log", f"telemetry log stopped: {lg.lines} lines in {lg.path}")
         return OpResult(True, f"{lg.lines} lines in {lg.path}", lg.path)
 
@@ -397,6 +405,27 @@ class UavStation:
         comm_action: str = "home",
     ) -> OpResult:
         """Enable the failsafes whose threshold is given (None disables that one)."""
+        try:
+            for name, v in (
+                ("gps_timeout", gps_timeout),
+                ("low_battery", low_battery),
+                ("critical_battery", critical_battery),
+                ("comm_timeout", comm_timeout),
+                ("alt_min", alt_min),
+                ("alt_max", alt_max),
+            ):
+                if v is not None:
+                    limits.check(name, v)
+            if alt_min is not None and alt_max is not None and alt_min >= alt_max:
+                raise limits.LimitError(f"alt_min {alt_min:g} m must be below alt_max {alt_max:g} m")
+            if low_battery is not None and critical_battery is not None:
+                if critical_battery > low_battery:
+                    raise limits.LimitError(
+                        f"critical_battery {critical_battery:g} V must not exceed "
+                        f"low_battery {low_battery:g} V"
+                    )
+        except limits.LimitError as exc:
+            return self.refuse(addr, "failsafe set-up", exc)
         F = P.Failsafe
         enabled = 0
         for bit, v in (
@@ -433,13 +462,17 @@ class UavStation:
 
     # --- modes ---------------------------------------------------------------------------
     def set_mode(self, addr: int, mode: Mode) -> OpResult:
+        if int(mode) not in Mode._value2member_map_:
+            return self.refuse(addr, "mode", limits.LimitError(f"unknown mode {mode}"))
         cmd = self.send(addr, P.ModeCmd(int(mode)), f"mode {Mode(mode).name.lower()}")
         return self._result(cmd, f"aircraft {addr}: mode {Mode(mode).name.lower()}")
 
     def _here(self, addr: int) -> tuple[float, float] | None:
+        """The aircraft's GPS position; raises LimitError for a position that is no position."""
         tel = self.fresh_telemetry(addr)
         if tel is None or not tel.nav or math.isnan(tel.lat):
             return None
+        limits.check_position(tel.lat, tel.lon, f"aircraft {addr}'s reported position")
         return tel.lat, tel.lon
 
     def takeoff(
@@ -452,8 +485,12 @@ class UavStation:
         lon: float | None = None,
     ) -> OpResult:
         """Send the take-off waypoint, and only once it is acknowledged, the take-off mode."""
+        try:
+            limits.check("takeoff_alt", alt)
+            here = self._here(addr) if lat is None or lon is None else (lat, lon)
+        except limits.LimitError as exc:
+            return self.refuse(addr, "take-off", exc)
         if lat is None or lon is None:
-            here = self._here(addr)
             if here is None:
                 return OpResult(
                     False,
@@ -462,6 +499,10 @@ class UavStation:
                 )
             lat, lon = offset_latlon(*here, 0.0, 0.0)
         wp = P.Waypoint(WpSlot.TAKEOFF, 0, WpKind.TAKEOFF, alt, airspeed, lat, lon, radius)
+        try:
+            limits.check_waypoint(wp, "take-off waypoint")
+        except limits.LimitError as exc:
+            return self.refuse(addr, "take-off", exc)
         return self._waypoint_then_mode(
             addr, wp, "take-off waypoint", Mode.TAKEOFF, f"taking off to {alt:.0f} m"
         )
@@ -481,6 +522,11 @@ class UavStation:
         """Send the landing waypoint (touchdown, descent rate, rally point), then land mode."""
         if lat is None or lon is None:
             home = self.home(addr)
+            if home is not None:
+                try:
+                    limits.check_position(*home, f"aircraft {addr}'s reported home")
+                except limits.LimitError as exc:
+                    return self.refuse(addr, "landing", exc)
             if home is None:
                 msg = f"aircraft {addr}: no GPS home to land at (give --lat/--lon)"
                 return OpResult(False, msg)
@@ -501,6 +547,10 @@ class UavStation:
             rally_lat,
             rally_lon,
         )
+        try:
+            limits.check_waypoint(wp, "landing waypoint")
+        except limits.LimitError as exc:
+            return self.refuse(addr, "landing", exc)
         return self._waypoint_then_mode(addr, wp, "landing waypoint", Mode.LAND, "landing")
 
     def _waypoint_then_mode(
@@ -525,16 +575,34 @@ class UavStation:
         return self.set_mode(addr, Mode.MANUAL)
 
     def set_rc_destination(self, addr: int) -> OpResult:
+        try:
+            limits.check_int("addr", addr)
+        except limits.LimitError as exc:
+            return self.refuse(0, "RC destination", exc)
         cmd = self.send(COMMBOX_ADDR, P.RcDest(addr), f"RC destination {addr}")
         return self._result(cmd, f"RC transmitter now controls aircraft {addr}")
 
     def set_rc_sticks(self, aileron=0, elevator=0, throttle=0, rudder=0) -> OpResult:
-        cmd = self.send(COMMBOX_ADDR, P.RcSticks(aileron, elevator, throttle, rudder), "RC sticks")
+        try:
+            sticks = [
+                limits.check_int(n, v)
+                for n, v in (
+                    ("aileron", aileron),
+                    ("elevator", elevator),
+                    ("throttle", throttle),
+                    ("rudder", rudder),
+                )
+            ]
+        except limits.LimitError as exc:
+            return self.refuse(0, "RC sticks", exc)
+        cmd = self.send(COMMBOX_ADDR, P.RcSticks(*sticks), "RC sticks")
         return self._result(cmd, "RC sticks set")
 
     def goto(self, addr: int, wp: P.Waypoint, wait: bool = True) -> Command:
-        """Send a single navigation (GOTO) waypoint; used by follower mode."""
+        """Send a single navigation (GOTO) waypoint; used by follower mode. Raises LimitError
+        (nothing sent) for a waypoint that cannot be flown."""
         wp.slot = WpSlot.GOTO
+        limits.check_waypoint(wp, "follower waypoint")
         if wait:
             return self.send(addr, wp, "follower waypoint")
         cmd = self.client.submit(addr, wp, desc="follower waypoint")
@@ -564,6 +632,11 @@ class UavStation:
         ]
         if not 0 < len(items) <= 1000:
             return OpResult(False, f"waypoint list of {len(items)} items (1..1000 allowed)")
+        try:
+            for w in items:
+                limits.check_waypoint(w, f"waypoint {w.index + 1}")
+        except limits.LimitError as exc:
+            return self.refuse(addr, "waypoint upload", exc)
         t0 = self.now()
         cmd = self.send(addr, P.WpListBegin(len(items)), "waypoint upload start", retries=retries)
         if not cmd.ok:
@@ -628,10 +701,21 @@ class UavStation:
         behind: float = 30.0,
         right: float = -20.0,
         above: float = 10.0,
+        alt_floor: float | None = None,
     ) -> OpResult:
-        """Start follower mode: polling, loggers, navigation, one ack-gated waypoint a second."""
+        """Start follower mode: polling, loggers, navigation, one ack-gated waypoint a second.
+        Refused with the reason while the leader cannot be followed (gcs.uav.follow)."""
         from controllers.follower import FollowerParams
-        from gcs.uav.follow import FollowerMode
+        from gcs.uav.follow import DEFAULT_ALT_FLOOR, FollowerMode
+
+        try:
+            for name, v in (("behind", behind), ("right", right), ("above", above)):
+                limits.check(name, v)
+            floor = limits.check(
+                "follower_floor", DEFAULT_ALT_FLOOR if alt_floor is None else alt_floor
+            )
+        except limits.LimitError as exc:
+            return self.refuse(follower, "follower mode", exc)
 
         if self.follower is not None and self.follower.active:
             self.follower.stop("replaced by a new follower mode")
@@ -642,10 +726,18 @@ class UavStation:
             follower,
             FollowerParams(behind=behind, right=right, above=above),
             leader_plan=self.plans.get(leader),
+            alt_floor=floor,
         )
         self.follower = fm
         r = fm.enable()
         return r
+
+    def resume_follower(self) -> OpResult:
+        """The operator's command to resume a suspended follower (guards checked again)."""
+        fm = self.follower
+        if fm is None:
+            return OpResult(False, "follower mode is not running")
+        return fm.resume()
 
     def disable_follower(self) -> OpResult:
         """Stop sending follower waypoints and command the follower to loiter."""
@@ -669,9 +761,8 @@ class UavStation:
         for addr in list(self.loggers):
             self.stop_telemetry_log(addr)
         self.client.stop()
-        if self._events_file is not None:
-            self._events_file.close()
-            self._events_file = None
+        self.eventlog.close()
+        self.scribe.close()
         with contextlib.suppress(OSError, TransportError):
             self.transport.close()
 

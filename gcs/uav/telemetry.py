@@ -179,8 +179,12 @@ class TelemetryLogger:
         self.lines = 0
 
     def write(self, tel: Telemetry, t: float) -> None:
-        self.writer.write_row(tel.row(t))
+        self.write_row(tel.row(t))
         self.lines += 1
+
+    def write_row(self, row: list[float]) -> None:
+        """One line as given (the station counts `lines` when it hands the row over)."""
+        self.writer.write_row(row)
 
     def close(self) -> None:
         self.writer.close()

@@ -143,8 +143,12 @@ def test_stale_leader_puts_follower_into_loiter(tmp_path):
     t0 = st.now()
     st.world.silent.add(1)  # the leader's radio dies
     assert st.wait_until(lambda: ap2.mode == Mode.LOITER, 6.0)
-    assert st.now() - t0 <= 4.0
-    assert any("stale" in e.text for e in st.events if e.kind == "follower")
+    assert st.now() - t0 <= st.links.lost_after + 1.0
+    # suspended (not stopped) with an alert saying why; it loiters at its altitude
+    assert fm.suspended and not fm.active
+    alert = next(e for e in st.alerts() if e.kind == "follower")
+    assert "leader 1 link lost" in alert.text and "suspended" in alert.text
+    assert ap2.hold_alt > 60
     st.close()
 
 
@@ -175,7 +179,7 @@ def test_comm_outage_failsafe_and_link_events(tmp_path):
     st.run_for(2.0)
     assert not ap.failsafe_status & (1 << P.Failsafe.COMM_LOSS)
     st.close()
-    text = (st.run_folder / "events.txt").read_text()
+    text = (st.run_folder / "events.log").read_text()
     assert "link lost" in text and "link recovered" in text
 
 
@@ -268,8 +272,6 @@ def test_killed_station_leaves_complete_logs_and_aircraft_failsafe(served_world,
     files = sorted(folder.glob("*.txt"))
     assert len([f for f in files if "telemetry" in f.name]) == 2
     for f in files:
-        if f.name == "events.txt":
-            continue
         cols = read_log(f)
         n = len(next(iter(cols.values())))
         assert n > 0, f.name

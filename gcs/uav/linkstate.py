@@ -1,0 +1,77 @@
+"""THE definition of a lost telemetry link, used by the event log, the console's banner and
+the telemetry logs.
+
+An aircraft's link is **lost** when both hold:
+
+- no telemetry from it for `lost_after` seconds (station clock), and
+- the station did ask: at least `min_misses` telemetry requests to it went unanswered since
+  its last telemetry, or the link itself failed (transport error) since then.
+
+The second condition is what keeps a stalled station (a loaded CPU, a slow disk, the UI)
+from calling a healthy radio lost: while the station is not running it sends no requests,
+so none can go unanswered. It is **unknown** before the first telemetry, **ok** otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+
+OK, LOST, UNKNOWN = "ok", "lost", "unknown"
+
+
+@dataclass
+class _Link:
+    last_telemetry: float = math.nan
+    misses_at_last: int = 0
+    state: str = UNKNOWN
+
+
+class LinkMonitor:
+    def __init__(self, poll_period: float, min_misses: int = 2) -> None:
+        self.lost_after = max(1.5, 3.0 * poll_period)
+        """s without telemetry (with unanswered requests) before a link counts as lost."""
+        self.min_misses = min_misses
+        self.lock = threading.Lock()
+        self._links: dict[int, _Link] = {}
+        self._failed_at = -math.inf
+
+    def telemetry(self, addr: int, t: float, misses: int) -> None:
+        """Telemetry from `addr` at `t`; `misses` = its unanswered requests so far (a counter)."""
+        with self.lock:
+            lk = self._links.setdefault(addr, _Link())
+            lk.last_telemetry = t
+            lk.misses_at_last = misses
+
+    def link_failed(self, t: float) -> None:
+        with self.lock:
+            self._failed_at = t
+
+    def evaluate(self, addr: int, now: float, misses: int) -> str:
+        """The link state of `addr` now; `misses` = its unanswered-request counter now."""
+        with self.lock:
+            lk = self._links.get(addr)
+            if lk is None or math.isnan(lk.last_telemetry):
+                return UNKNOWN
+            silent = now - lk.last_telemetry > self.lost_after
+            asked = (
+                misses - lk.misses_at_last >= self.min_misses
+                or self._failed_at >= lk.last_telemetry
+            )
+            return LOST if silent and asked else OK
+
+    def transition(self, addr: int, now: float, misses: int) -> str | None:
+        """The new state of `addr` when it changed since the last call, else None."""
+        state = self.evaluate(addr, now, misses)
+        with self.lock:
+            lk = self._links.get(addr)
+            if lk is None or state == lk.state:
+                return None
+            before, lk.state = lk.state, state
+        return None if (before, state) == (UNKNOWN, OK) else state
+
+    def age(self, addr: int, now: float) -> float:
+        with self.lock:
+            lk = self._links.get(addr)
+            return math.nan if lk is None else now - lk.last_telemetry

@@ -1,0 +1,85 @@
+"""Failsafes and uncommanded mode changes become alerts (issue 12 item 4), in lock-step."""
+
+from __future__ import annotations
+
+from drivers.commbox import packets as P
+from drivers.commbox.packets import Mode
+from gcs.uav.station import UavStation
+
+
+def _first_telemetry(st, addr, pred):
+    """Station time of the first standard telemetry of `addr` for which pred(values) holds."""
+    seen: list[float] = []
+
+    def listen(kind, a, obj, t):
+        if kind == "std" and a == addr and not seen and pred(obj):
+            seen.append(t)
+
+    st.client.listeners.append(listen)
+    return seen
+
+
+def test_low_battery_failsafe_and_its_mode_change_are_alerts_within_1s(tmp_path):
+    st = UavStation("sim://?aircraft=1&state=airborne", poll=[1], logs_dir=tmp_path)
+    ap = st.world.autopilots[1]
+    assert st.set_failsafes(1).ok
+    st.start_telemetry_log(1)
+    st.run_for(2.0)
+    assert st.alerts() == []
+    bit = 1 << P.Failsafe.LOW_BATTERY
+    seen = _first_telemetry(st, 1, lambda v: int(v["failsafe_status"]) & bit)
+    ap.aircraft.soc = 0.3  # below 10.5 V: the autopilot goes home on its own
+    st.run_for(4.0)
+    assert ap.mode == Mode.HOME and seen
+    alerts = st.alerts()
+    fs = [e for e in alerts if e.kind == "failsafe"]
+    mode = [e for e in alerts if e.kind == "mode"]
+    assert fs and "low_battery" in fs[0].text and fs[0].t - seen[0] <= 1.0
+    assert mode and "loiter to home" in mode[0].text and "not commanded" in mode[0].text
+    assert mode[0].t - seen[0] <= 1.0
+    assert all(e.alert for e in fs + mode)
+    assert [e.seq for e in alerts] == sorted(e.seq for e in alerts)
+    # acknowledged alerts leave the banner list but stay in the event log
+    st.acknowledge_alerts(fs[0].seq)
+    assert fs[0] not in st.alerts() and mode[0] in st.alerts()
+    st.acknowledge_alerts()
+    assert st.alerts() == [] and fs[0] in st.events
+    st.close()
+    text = (st.run_folder / "events.log").read_text()
+    assert "failsafe triggered: low_battery" in text and "switched itself" in text
+    assert "ALERT" in text
+
+
+def test_a_commanded_mode_change_is_a_plain_event(tmp_path):
+    st = UavStation("sim://?aircraft=1&state=airborne", poll=[1], logs_dir=tmp_path)
+    st.run_for(1.0)
+    home = st.home(1)
+    assert home is not None
+    from gcs.uav.geodesy import offset_latlon
+
+    wps = [P.Waypoint(lat=la, lon=lo, alt=70, radius=30) for la, lo in
+           (offset_latlon(*home, 200, 0), offset_latlon(*home, 200, 200))]
+    assert st.upload_waypoints(1, wps).ok
+    assert st.nav(1).ok
+    st.run_for(2.0)
+    changes = [e for e in st.events if e.kind == "mode"]
+    assert changes and "loiter -> nav (commanded)" in changes[0].text
+    assert not changes[0].alert and st.alerts() == []
+    # a refused take-off expects nothing; a change the aircraft makes itself is an alert
+    assert not st.set_mode(1, Mode.TAKEOFF).ok
+    st.world.autopilots[1].mode = Mode.LOITER
+    st.run_for(1.0)
+    alert = [e for e in st.alerts() if e.kind == "mode"]
+    assert alert and "from nav to loiter" in alert[0].text
+    st.close()
+
+
+def test_a_failsafe_fired_before_the_station_started_is_an_alert(tmp_path):
+    st = UavStation("sim://?aircraft=1&state=airborne", logs_dir=tmp_path)
+    ap = st.world.autopilots[1]
+    ap.failsafe_status = 1 << P.Failsafe.GPS_LOSS
+    st.start_polling([1])
+    st.run_for(1.5)
+    assert any(e.kind == "failsafe" and "gps_loss" in e.text for e in st.alerts())
+    assert st.airborne(1)
+    st.close()
