@@ -470,6 +470,7 @@ def start_formation(
     """Preflight and take off both aircraft as needed, start the leader's plan, enable the
     follower. Returns the result of enabling and the FollowerMode."""
     fm = FollowerMode(st, leader, follower, params, alt_floor=alt_floor)
+    st.follower = fm  # the station's follower: the operator resumes or disables it there
     st.start_polling(sorted({*st.client.poll_addrs, leader, follower}))
     # the follower climbs out over a point 150 m south of the leader's, for separation
     f_alt = max(alt + params.above, alt_floor)

@@ -92,3 +92,144 @@ def test_telemetry_prints_log_path_last(capsys, tmp_path):
     assert path.exists() and path.parent.parent == tmp_path
     data = np.loadtxt(path, comments="%")
     assert 9 <= len(data) <= 11
+
+
+OPERATIONS = (
+    "zero-pressure", "check-sensors", "status", "failsafe", "home", "takeoff", "land",
+    "loiter", "nav", "manual", "rc", "upload", "download", "follow", "telemetry",
+)
+
+
+def _option_helps(capsys, *argv):
+    """(option, help text) of every option in `gcs uav ... --help`, from the printed help."""
+    import re
+
+    import pytest
+
+    with pytest.raises(SystemExit):
+        main(["uav", *argv, "--help"])
+    text = capsys.readouterr().out
+    body = text.split("options:", 1)[1]
+    entries = re.split(r"\n(?=  -)", body)
+    return [(e.split()[0], " ".join(e.split())) for e in entries if e.strip().startswith("-")]
+
+
+def test_every_option_has_help_stating_its_default(capsys):
+    checked = 0
+    for argv in [(), *((op,) for op in OPERATIONS)]:
+        for opt, text in _option_helps(capsys, *argv):
+            if opt.startswith("-h"):
+                continue
+            assert "default" in text or "required" in text, (argv, opt, text)
+            checked += 1
+    assert checked >= 35
+
+
+def test_status_prints_one_aircraft(capsys):
+    code, out, _ = run(capsys, "--link", "sim://?state=airborne", "--addr", "2", "status")
+    assert code == 0
+    assert "aircraft 2: mode loiter, airborne" in out
+    assert "lat 40." in out and "battery" in out and "failsafes none fired" in out
+    assert "link      ok" in out
+
+
+def test_follow_reports_progress_and_a_summary_without_nan(capsys, tmp_path):
+    code, out, _ = run(
+        capsys,
+        "--link",
+        "sim://?state=airborne",
+        "--logs",
+        str(tmp_path),
+        "follow",
+        "--leader",
+        "1",
+        "--follower",
+        "2",
+        "--duration",
+        "25",
+    )
+    assert code == 0, out
+    lines = out.splitlines()
+    assert any(ln.startswith("t ") and "waypoints" in ln for ln in lines)  # progress, piped
+    summary = "\n".join(lines[-4:])
+    assert "station-keeping error: RMS" in summary and "worst" in summary
+    assert "minimum separation:" in summary and "waypoints acknowledged:" in summary
+    assert "nan" not in out.lower()
+    assert Path(lines[-1]).is_dir()
+
+
+def test_follow_interrupted_cleans_up(capsys, tmp_path, monkeypatch):
+    """Ctrl-C (or SIGTERM/SIGHUP as gcs.commands.common.Interrupted) mid-follow: the
+    follower told to loiter, the summary printed, the logs whole, exit 130."""
+    from gcs.uav.station import UavStation
+
+    calls = {"n": 0}
+    real = UavStation.run_for
+
+    def run_for(self, seconds):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(self, seconds)
+
+    monkeypatch.setattr(UavStation, "run_for", run_for)
+    code, out, _ = run(
+        capsys, "--link", "sim://?state=airborne", "--logs", str(tmp_path),
+        "follow", "--leader", "1", "--follower", "2", "--duration", "100",
+    )
+    assert code == 130
+    assert "interrupted" in out and "waypoints acknowledged" in out
+    (folder,) = tmp_path.iterdir()
+    for f in folder.glob("*.txt"):
+        data = np.loadtxt(f, comments="%")
+        assert data.size > 0, f.name
+    assert "follower disabled by the operator" in (folder / "events.log").read_text()
+
+
+def test_every_log_of_a_uav_run_loads_with_numpy(capsys, tmp_path):
+    code, out, _ = run(
+        capsys, "--link", "sim://?state=airborne", "--logs", str(tmp_path),
+        "follow", "--leader", "1", "--follower", "2", "--duration", "5",
+    )
+    assert code == 0, out
+    (folder,) = tmp_path.iterdir()
+    txt = sorted(folder.glob("*.txt"))
+    assert len(txt) == 3 and (folder / "events.log").exists()
+    for f in txt:
+        assert np.loadtxt(f, comments="%").size > 0
+
+
+def test_telemetry_exits_nonzero_when_the_link_died(capsys, tmp_path):
+    import os
+    import socket
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    port = 22412
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "sim", "--aircraft", "1", "--commbox-port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": os.getcwd()},
+    )
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), 0.2).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+        threading.Timer(1.5, proc.kill).start()
+        code, out, _ = run(
+            capsys, "--link", f"tcp://127.0.0.1:{port}", "telemetry", "--seconds", "5",
+            "--logs", str(tmp_path / "logs"),
+        )
+    finally:
+        proc.kill()
+        proc.wait(5)
+    assert code == 1 and "LINK LOST" in out
+    assert Path(out.strip().splitlines()[-1]).exists()
