@@ -3,7 +3,11 @@
 The console's set-up: the in-process simulator on the wall clock (``sim://?clock=wall``), two
 aircraft polled at 2 Hz with telemetry logs, beside it a GIL-heavy thread standing in for the
 UI and the experiment (pure-Python work in 50 ms bursts, 10 per second) and `--hogs` CPU hog
-processes. No fault is injected, so every lost-link event is false. Counted:
+processes. `--heap N` also keeps N small objects alive (a console whose memory grew, as in
+issue 12 item 16) and runs a full garbage collection every `--gc-every` s: a whole-process
+pause (every thread, the in-process simulator too) of about a second for 2 million objects,
+the suspected cause of the console's 1.3-1.7 s gaps. No fault is injected, so every lost-link
+event is false. Counted:
 
 - ``station``: lost-link events of the station (`UavStation.link_state`, the one definition);
 - ``age rule``: what the old rule would have said (no telemetry for 2 poll periods + one poll
@@ -44,13 +48,27 @@ def ui_load(stop: threading.Event) -> None:
         stop.wait(0.05)
 
 
-def soak(link: str, seconds: float, hogs: int) -> dict:
+def gc_pauses(stop: threading.Event, heap: int, every: float, pauses: list) -> None:
+    import gc
+
+    keep = [[i] for i in range(heap)]  # tracked containers, like a grown console
+    while not stop.wait(every):
+        t0 = time.perf_counter()
+        gc.collect()
+        pauses.append(time.perf_counter() - t0)
+    del keep
+
+
+def soak(link: str, seconds: float, hogs: int, heap: int = 0, gc_every: float = 10.0) -> dict:
     stop_p = multiprocessing.Event()
     procs = [multiprocessing.Process(target=hog, args=(stop_p,), daemon=True) for _ in range(hogs)]
     for p in procs:
         p.start()
     stop = threading.Event()
     ui = threading.Thread(target=ui_load, args=(stop,), daemon=True)
+    pauses: list[float] = []
+    if heap:
+        threading.Thread(target=gc_pauses, args=(stop, heap, gc_every, pauses), daemon=True).start()
     with tempfile.TemporaryDirectory() as logs:
         st = UavStation(link, logs_dir=logs)
         for a in (1, 2):
@@ -84,6 +102,7 @@ def soak(link: str, seconds: float, hogs: int) -> dict:
         "age rule": sum(old_rule.values()),
         "gap": gaps,
         "lines/s": {a: n / seconds for a, n in lines.items()},
+        "pauses": pauses,
     }
 
 
@@ -92,11 +111,17 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=30.0, help="soak length (default: 30)")
     ap.add_argument("--hogs", type=int, default=2, help="CPU hog processes (default: 2)")
     ap.add_argument(
-        "--link", default="sim://?aircraft=2&state=airborne&clock=wall",
+        "--link",
+        default="sim://?aircraft=2&state=airborne&clock=wall",
         help="link (default: the in-process simulator on the wall clock)",
     )
+    ap.add_argument("--heap", type=int, default=0, help="objects kept alive (default: 0)")
+    ap.add_argument("--gc-every", type=float, default=10.0, help="s between full collections")
     args = ap.parse_args()
-    r = soak(args.link, args.minutes * 60, args.hogs)
+    r = soak(args.link, args.minutes * 60, args.hogs, args.heap, args.gc_every)
+    if r["pauses"]:
+        p = r["pauses"]
+        print(f"{len(p)} full collections, pause {min(p):.2f}-{max(p):.2f} s")
     print(
         f"{args.minutes:g} min, {args.hogs} hogs: false lost-link events: station "
         f"{r['station']}, old age rule {r['age rule']}; longest telemetry gap "

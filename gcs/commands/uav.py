@@ -329,8 +329,11 @@ def register(subparsers) -> None:
     )
     p.add_argument("--link", default="sim://", help="link URL (default: sim://)")
     p.add_argument(
-        "--addr", type=argtype("addr", True), default=1, metavar="N", help="aircraft address "
-        "(default: 1)"
+        "--addr",
+        type=argtype("addr", True),
+        default=1,
+        metavar="N",
+        help="aircraft address (default: 1)",
     )
     p.add_argument(
         "--timeout",
@@ -426,11 +429,17 @@ def register(subparsers) -> None:
     d.add_argument("file", help="file to write (overwritten)")
     fo = op("follow", "fly a follower behind a leader; prints the run folder last")
     fo.add_argument(
-        "--leader", type=argtype("addr", True), required=True, metavar="A",
+        "--leader",
+        type=argtype("addr", True),
+        required=True,
+        metavar="A",
         help="leader address (required)",
     )
     fo.add_argument(
-        "--follower", type=argtype("addr", True), required=True, metavar="B",
+        "--follower",
+        type=argtype("addr", True),
+        required=True,
+        metavar="B",
         help="follower address (required)",
     )
     num(fo, "--behind", "behind", 30.0, "m", "slot distance behind the leader, along its course")
@@ -460,13 +469,19 @@ def register(subparsers) -> None:
         help="leader waypoint list file (default: a 600 x 400 m rectangle around home)",
     )
     fo.add_argument(
-        "--logs", dest="logs", metavar="DIR", default=argparse.SUPPRESS,
+        "--logs",
+        dest="logs",
+        metavar="DIR",
+        default=argparse.SUPPRESS,
         help="log folder (default: logs)",
     )
     te = op("telemetry", "poll and log telemetry; prints the log path last")
     num(te, "--seconds", "seconds", 10.0, "s", "how long to poll")
     te.add_argument(
-        "--logs", dest="logs", metavar="DIR", default=argparse.SUPPRESS,
+        "--logs",
+        dest="logs",
+        metavar="DIR",
+        default=argparse.SUPPRESS,
         help="log folder (default: logs)",
     )
     p.set_defaults(func=_run)

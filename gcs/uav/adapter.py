@@ -41,6 +41,8 @@ class Pending(Protocol):
     desc: str
     reason: str
     reply: object
+    state: object
+    """queued / pending / acked / failed / cancelled (an Enum whose value is that text)."""
 
     @property
     def done(self) -> bool: ...
@@ -73,8 +75,9 @@ class PollHealth:
     last_telemetry: float
     polls_sent: int
     polls_answered: int
-    consecutive_misses: int
-    """Telemetry requests (or expected heartbeats) in a row that went unanswered."""
+    misses: int
+    """Telemetry requests (or expected heartbeats) that went unanswered so far: a counter
+    that only grows; the core compares it with its value at the last telemetry."""
 
 
 class AutopilotAdapter(Protocol):
@@ -97,6 +100,14 @@ class AutopilotAdapter(Protocol):
 
     def close(self) -> None: ...
 
+    def wait_bound(self, pending: Pending) -> float | None:
+        """Longest the core waits for `pending` (s), None for as long as it takes."""
+        ...
+
+    def cancel(self, pending: Pending, reason: str) -> None:
+        """Give up on `pending` (the core stopped waiting): it ends cancelled."""
+        ...
+
     # --- telemetry -------------------------------------------------------------------------
     def set_polling(self, addrs: Sequence[int], period: float | None = None) -> None: ...
 
@@ -109,13 +120,20 @@ class AutopilotAdapter(Protocol):
         """One line for the operator: telemetry age, polls answered, retries, failures."""
         ...
 
+    @property
+    def known(self) -> set[int]:
+        """Addresses heard from so far."""
+        ...
+
     def set_broadcast(self, addr: int, on: bool) -> Pending: ...
 
     # --- preflight -------------------------------------------------------------------------
     def zero_pressure(self, addr: int) -> Pending: ...
 
-    def check_sensors(self, addr: int) -> Pending:
-        """Once acked, `reply` is a dict sensor name -> good (bool), tested sensors only."""
+    def check_sensors(self, addr: int) -> Pending: ...
+
+    def sensor_results(self, pending: Pending) -> dict[str, bool]:
+        """Of an acknowledged `check_sensors`: sensor name -> good, tested sensors only."""
         ...
 
     def set_failsafes(self, addr: int, settings: FailsafeSettings) -> Pending: ...
@@ -130,14 +148,19 @@ class AutopilotAdapter(Protocol):
         ...
 
     def upload_waypoints(
-        self, addr: int, wps: Sequence[Waypoint], wait: Callable[[Pending], None]
+        self,
+        addr: int,
+        wps: Sequence[Waypoint],
+        wait: Callable[[Pending], None],
+        retries: int = 20,
     ) -> tuple[bool, str]:
-        """Transactional list upload; `wait(pending)` blocks (pumping in lock-step).
+        """Transactional list upload; `wait(pending)` blocks (pumping in lock-step); each
+        item resent at most `retries` times.
         Returns (ok, reason); on failure the aircraft keeps its previous list."""
         ...
 
     def download_waypoints(
-        self, addr: int, wait: Callable[[Pending], None]
+        self, addr: int, wait: Callable[[Pending], None], retries: int = 20
     ) -> tuple[list[Waypoint] | None, str]:
         """The aircraft's list, or (None, reason)."""
         ...

@@ -15,16 +15,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from controllers.follower import FollowerParams, course_rate, follower_waypoint
+from controllers.geodesy import latlon_offset, offset_latlon
 from drivers.commbox import packets as P
 from drivers.commbox.packets import Mode, WpKind, WpSlot
 from gcs.logbook import LogWriter
-from gcs.uav import limits
-from gcs.uav.geodesy import latlon_offset, offset_latlon
+from gcs.uav import limits, modes, preflight, waypoints
+from gcs.uav.adapter import FailsafeSettings
 from gcs.uav.results import OpResult
 from gcs.uav.watch import failsafe_names, mode_name
 
 if TYPE_CHECKING:
-    from gcs.uav.station import UavStation
+    from gcs.uav.core import StationCore
 
 DEFAULT_ALT_FLOOR = 40.0
 """m above home: the lowest altitude a follower is ever commanded to (`--min-alt`)."""
@@ -48,7 +49,7 @@ WAYPOINT_COLUMNS = [
 class FollowerMode:
     def __init__(
         self,
-        station: UavStation,
+        station: StationCore,
         leader: int,
         follower: int,
         params: FollowerParams | None = None,
@@ -87,7 +88,7 @@ class FollowerMode:
         self.match_distance = 5.0
         """Largest distance (m) between 248's target and a plan waypoint taken as the same."""
         self._courses: list[tuple[float, float]] = []
-        self.st.client.listeners.append(self._on_telemetry)
+        self.st.adapter.listeners.append(self._on_telemetry)
 
     def _on_telemetry(self, kind, addr, obj, now) -> None:
         if kind != "nav" or addr != self.leader:
@@ -114,7 +115,9 @@ class FollowerMode:
         tel = st.telemetry(a)
         if tel is None or not tel.std or not tel.nav:
             return f"no telemetry from leader {a}"
-        fs = int(tel.get("failsafe_status") or 0) if math.isfinite(tel.get("failsafe_status")) else 0
+        fs = (
+            int(tel.get("failsafe_status") or 0) if math.isfinite(tel.get("failsafe_status")) else 0
+        )
         if fs:
             return f"failsafe {', '.join(failsafe_names(fs))} fired on leader {a}"
         if not tel.airborne:
@@ -131,10 +134,10 @@ class FollowerMode:
 
     def enable(self) -> OpResult:
         st = self.st
-        st.start_polling(sorted({*st.client.poll_addrs, self.leader, self.follower}))
+        st.start_polling(sorted({*st.adapter.poll_addrs, self.leader, self.follower}))
         st.start_telemetry_log(self.leader, "leader")
         st.start_telemetry_log(self.follower, "follower")
-        folder = st._ensure_run_folder()
+        folder = st.ensure_run_folder()
         if self.wp_log is None:
             import time as _t
 
@@ -168,13 +171,13 @@ class FollowerMode:
         if wp is None:
             return OpResult(False, f"follower not enabled: {self.stop_reason}")
         try:
-            cmd = st.goto(self.follower, wp[0], wait=True)
+            cmd = waypoints.goto(st, self.follower, wp[0], wait=True)
         except limits.LimitError as exc:
             return st.refuse(self.follower, "follower waypoint", exc)
         self._log_sent(st.now(), wp, cmd)
         if not cmd.ok:
             return OpResult(False, f"first follower waypoint failed: {cmd.reason}")
-        r = st.set_mode(self.follower, Mode.NAV)
+        r = modes.set_mode(st, self.follower, Mode.NAV)
         if not r:
             return r
         self.active = True
@@ -292,7 +295,7 @@ class FollowerMode:
             self.skipped += 1  # previous not acknowledged yet: never send over it
             return
         try:
-            cmd = self.st.goto(self.follower, res[0], wait=False)
+            cmd = waypoints.goto(self.st, self.follower, res[0], wait=False)
         except limits.LimitError as exc:
             self.suspend(f"follower waypoint cannot be flown: {exc}")
             return
@@ -323,9 +326,9 @@ class FollowerMode:
                 self.acked += 1
             if kind in ("acked", "failed", "refused") and self.wp_log is not None:
                 self.wp_log.write_row(row)
-                self.st.client.listeners.remove(done)
+                self.st.adapter.listeners.remove(done)
 
-        self.st.client.listeners.append(done)
+        self.st.adapter.listeners.append(done)
 
     def _halt(self) -> None:
         self.active = False
@@ -340,7 +343,7 @@ class FollowerMode:
         self._halt()
         self.suspended = True
         self.stop_reason = reason
-        self.st.send(self.follower, P.ModeCmd(Mode.LOITER), "mode loiter", wait=False)
+        modes.set_mode(self.st, self.follower, Mode.LOITER, wait=False)
         ft = self.st.telemetry(self.follower)
         at = f" at {ft.alt:.0f} m" if ft is not None and math.isfinite(ft.alt) else ""
         self.st._event(
@@ -357,23 +360,22 @@ class FollowerMode:
             return
         self._halt()
         self.stop_reason = reason
-        self.st.send(self.follower, P.ModeCmd(Mode.LOITER), "mode loiter", wait=False)
+        modes.set_mode(self.st, self.follower, Mode.LOITER, wait=False)
         self.st._event(self.follower, "follower", f"follower stopped: {reason}; loitering")
 
     def disable(self) -> OpResult:
         self._halt()
         self.suspended = False
-        r = self.st.set_mode(self.follower, Mode.LOITER)
+        r = modes.set_mode(self.st, self.follower, Mode.LOITER)
         self.st._event(self.follower, "follower", "follower disabled by the operator")
         return r
 
     def close(self) -> None:
-        if self._on_telemetry in self.st.client.listeners:
-            self.st.client.listeners.remove(self._on_telemetry)
+        if self._on_telemetry in self.st.adapter.listeners:
+            self.st.adapter.listeners.remove(self._on_telemetry)
         if self.wp_log is not None:
             self.wp_log.close()
             self.wp_log = None
-
 
     def summary(self) -> list[str]:
         """The end-of-run lines of `gcs uav follow`: never "nan" (n/a and why instead)."""
@@ -415,7 +417,7 @@ def rectangle_plan(
 
 
 def prepare_aircraft(
-    st: UavStation,
+    st: StationCore,
     addr: int,
     alt: float,
     comm_timeout: float = 10.0,
@@ -429,17 +431,18 @@ def prepare_aircraft(
         return OpResult(False, f"aircraft {addr}: no telemetry")
     steps = []
     if not tel.pressure_zeroed:
-        steps.append(lambda: st.zero_pressure(addr))
+        steps.append(lambda: preflight.zero_pressure(st, addr))
     if not tel.home_set:
-        steps.append(lambda: st.set_home(addr))
-    steps.append(lambda: st.set_failsafes(addr, comm_timeout=comm_timeout, comm_action=comm_action))
+        steps.append(lambda: preflight.set_home(st, addr))
+    fs = FailsafeSettings(comm_timeout=comm_timeout, comm_action=comm_action)
+    steps.append(lambda: preflight.set_failsafes(st, addr, fs))
     for step in steps:
         r = step()
         if not r:
             return r
     if not tel.airborne:
         la, lo = offset_latlon(tel.lat, tel.lon, *offset)
-        r = st.takeoff(addr, alt=alt, lat=la, lon=lo)
+        r = modes.takeoff(st, addr, alt=alt, lat=la, lon=lo)
         if not r:
             return r
 
@@ -458,7 +461,7 @@ def prepare_aircraft(
 
 
 def start_formation(
-    st: UavStation,
+    st: StationCore,
     leader: int,
     follower: int,
     params: FollowerParams,
@@ -471,7 +474,7 @@ def start_formation(
     follower. Returns the result of enabling and the FollowerMode."""
     fm = FollowerMode(st, leader, follower, params, alt_floor=alt_floor)
     st.follower = fm  # the station's follower: the operator resumes or disables it there
-    st.start_polling(sorted({*st.client.poll_addrs, leader, follower}))
+    st.start_polling(sorted({*st.adapter.poll_addrs, leader, follower}))
     # the follower climbs out over a point 150 m south of the leader's, for separation
     f_alt = max(alt + params.above, alt_floor)
     for addr, a, off in ((leader, alt, (0.0, 0.0)), (follower, f_alt, (-150.0, 0.0))):
@@ -483,11 +486,11 @@ def start_formation(
         if home is None:
             return OpResult(False, f"aircraft {leader}: no GPS home to fly the rectangle round"), fm
         plan = rectangle_plan(home, alt)
-    r = st.upload_waypoints(leader, plan)
+    r = waypoints.upload(st, st.plans, leader, plan)
     if not r:
         return r, fm
     fm.leader_plan = list(plan)
-    r = st.nav(leader)
+    r = modes.set_mode(st, leader, Mode.NAV)
     if not r:
         return r, fm
     return fm.enable(), fm

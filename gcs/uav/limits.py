@@ -69,8 +69,10 @@ def check(name: str, value: float) -> float:
     if not math.isfinite(v):
         raise LimitError(f"{name} {value}: must be a finite number ({f.what})")
     if not f.lo <= v <= f.hi:
-        raise LimitError(f"{name} {v:g} {f.unit}: out of range {f.lo:g}..{f.hi:g} {f.unit}".rstrip()
-                         + f" ({f.what})")
+        raise LimitError(
+            f"{name} {v:g} {f.unit}: out of range {f.lo:g}..{f.hi:g} {f.unit}".rstrip()
+            + f" ({f.what})"
+        )
     return v
 
 

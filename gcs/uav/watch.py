@@ -34,16 +34,18 @@ class ModeWatch:
         self._failsafe: dict[int, int] = {}
         self._commanded: dict[int, int] = {}
 
-    def commanded(self, addr: int, mode: int) -> None:
-        """The station is sending `mode` to `addr` (the operator's or the follower's order)."""
+    def commanded(self, addr: int, mode: int, pending=None) -> None:
+        """The station is sending `mode` to `addr` (the operator's or the follower's order);
+        once `pending` ends refused, failed or cancelled, a change to it is no longer one."""
         with self.lock:
-            self._commanded[addr] = int(mode)
+            self._commanded[addr] = (int(mode), pending)
 
-    def not_commanded(self, addr: int, mode: int) -> None:
-        """That command was refused or failed: the aircraft will not change for it."""
-        with self.lock:
-            if self._commanded.get(addr) == int(mode):
-                del self._commanded[addr]
+    def _expected(self, addr: int, mode: int) -> bool:
+        entry = self._commanded.get(addr)
+        if entry is None or entry[0] != mode:
+            return False
+        p = entry[1]
+        return p is None or not (p.done and not p.ok)
 
     def telemetry(self, addr: int, values: dict) -> list[Finding]:
         out: list[Finding] = []
@@ -63,9 +65,13 @@ class ModeWatch:
                 out.append(Finding("failsafe", f"failsafe triggered: {names}", True))
             cleared = old_fs & ~fs
             if cleared:
-                out.append(Finding("failsafe", f"failsafe cleared: {', '.join(failsafe_names(cleared))}", False))
+                out.append(
+                    Finding(
+                        "failsafe", f"failsafe cleared: {', '.join(failsafe_names(cleared))}", False
+                    )
+                )
             if old_mode is not None and mode != old_mode:
-                if self._commanded.get(addr) == mode:
+                if self._expected(addr, mode):
                     del self._commanded[addr]
                     text = f"mode {mode_name(old_mode)} -> {mode_name(mode)} (commanded)"
                     out.append(Finding("mode", text, False))

@@ -55,10 +55,12 @@ def test_a_commanded_mode_change_is_a_plain_event(tmp_path):
     st.run_for(1.0)
     home = st.home(1)
     assert home is not None
-    from gcs.uav.geodesy import offset_latlon
+    from controllers.geodesy import offset_latlon
 
-    wps = [P.Waypoint(lat=la, lon=lo, alt=70, radius=30) for la, lo in
-           (offset_latlon(*home, 200, 0), offset_latlon(*home, 200, 200))]
+    wps = [
+        P.Waypoint(lat=la, lon=lo, alt=70, radius=30)
+        for la, lo in (offset_latlon(*home, 200, 0), offset_latlon(*home, 200, 200))
+    ]
     assert st.upload_waypoints(1, wps).ok
     assert st.nav(1).ok
     st.run_for(2.0)

@@ -95,8 +95,21 @@ def test_telemetry_prints_log_path_last(capsys, tmp_path):
 
 
 OPERATIONS = (
-    "zero-pressure", "check-sensors", "status", "failsafe", "home", "takeoff", "land",
-    "loiter", "nav", "manual", "rc", "upload", "download", "follow", "telemetry",
+    "zero-pressure",
+    "check-sensors",
+    "status",
+    "failsafe",
+    "home",
+    "takeoff",
+    "land",
+    "loiter",
+    "nav",
+    "manual",
+    "rc",
+    "upload",
+    "download",
+    "follow",
+    "telemetry",
 )
 
 
@@ -174,8 +187,18 @@ def test_follow_interrupted_cleans_up(capsys, tmp_path, monkeypatch):
 
     monkeypatch.setattr(UavStation, "run_for", run_for)
     code, out, _ = run(
-        capsys, "--link", "sim://?state=airborne", "--logs", str(tmp_path),
-        "follow", "--leader", "1", "--follower", "2", "--duration", "100",
+        capsys,
+        "--link",
+        "sim://?state=airborne",
+        "--logs",
+        str(tmp_path),
+        "follow",
+        "--leader",
+        "1",
+        "--follower",
+        "2",
+        "--duration",
+        "100",
     )
     assert code == 130
     assert "interrupted" in out and "waypoints acknowledged" in out
@@ -188,8 +211,18 @@ def test_follow_interrupted_cleans_up(capsys, tmp_path, monkeypatch):
 
 def test_every_log_of_a_uav_run_loads_with_numpy(capsys, tmp_path):
     code, out, _ = run(
-        capsys, "--link", "sim://?state=airborne", "--logs", str(tmp_path),
-        "follow", "--leader", "1", "--follower", "2", "--duration", "5",
+        capsys,
+        "--link",
+        "sim://?state=airborne",
+        "--logs",
+        str(tmp_path),
+        "follow",
+        "--leader",
+        "1",
+        "--follower",
+        "2",
+        "--duration",
+        "5",
     )
     assert code == 0, out
     (folder,) = tmp_path.iterdir()
@@ -225,8 +258,14 @@ def test_telemetry_exits_nonzero_when_the_link_died(capsys, tmp_path):
                 time.sleep(0.1)
         threading.Timer(1.5, proc.kill).start()
         code, out, _ = run(
-            capsys, "--link", f"tcp://127.0.0.1:{port}", "telemetry", "--seconds", "5",
-            "--logs", str(tmp_path / "logs"),
+            capsys,
+            "--link",
+            f"tcp://127.0.0.1:{port}",
+            "telemetry",
+            "--seconds",
+            "5",
+            "--logs",
+            str(tmp_path / "logs"),
         )
     finally:
         proc.kill()

@@ -24,9 +24,11 @@ def test_leader_auto_landing_suspends_the_follower_at_its_altitude(tmp_path):
     bit = 1 << P.Failsafe.CRITICAL_BATTERY
     seen: list[float] = []
     st.client.listeners.append(
-        lambda k, a, v, t: seen.append(t)
-        if k == "std" and a == 1 and not seen and int(v["failsafe_status"]) & bit
-        else None
+        lambda k, a, v, t: (
+            seen.append(t)
+            if k == "std" and a == 1 and not seen and int(v["failsafe_status"]) & bit
+            else None
+        )
     )
     ap1.aircraft.soc = 0.05  # critical battery: the leader lands on its own
     st.run_for(3.0)

@@ -6,14 +6,17 @@ import math
 
 import pytest
 
-from drivers.commbox import packets as P
 from drivers.commbox.packets import PT, Waypoint
 from gcs.cli import main
 from gcs.uav.station import UavStation
 
 
 def _uplink_types(world):
-    return [r.type for r in world.radio_log if r.direction == "up" and r.type not in (PT.REQ_STD, PT.REQ_NAV)]
+    return [
+        r.type
+        for r in world.radio_log
+        if r.direction == "up" and r.type not in (PT.REQ_STD, PT.REQ_NAV)
+    ]
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """North/east metres <-> latitude/longitude around a reference point (flat earth, WGS-84
-equatorial radius): the one conversion of the UAV station. Good to a few centimetres over the
-kilometres an aircraft of the testbed flies from home."""
+equatorial radius): the one conversion of the project (the station and, below it, the
+simulator may import it). Good to a few centimetres over the kilometres an aircraft of the
+testbed flies from home. Angles wrap with `controllers.base.wrap_angle`."""
 
 from __future__ import annotations
 
