@@ -5,6 +5,7 @@ follower) sit on it; it imports none of them."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -289,12 +290,42 @@ class StationCore:
             from gcs.logbook import create_run_folder, write_metadata
 
             self.run_folder = create_run_folder(self.logs_dir, self.run_name)
-            write_metadata(
-                self.run_folder,
-                {"kind": "uav", "link": self.link, "start": time.strftime("%Y-%m-%d %H:%M:%S")},
-            )
+            self._meta = self._metadata()
+            write_metadata(self.run_folder, self._meta)
             self.eventlog.open_file(self.run_folder)
         return self.run_folder
+
+    def _metadata(self) -> dict:
+        from gcs import __version__
+
+        return {
+            "kind": "uav",
+            "experiment": self.run_name,
+            "link": self.link,
+            "version": __version__,
+            "start": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "t_start": self.now(),
+        }
+
+    def _final_metadata(self) -> None:
+        """At close: how long the run lasted and when links were lost and regained."""
+        if self.run_folder is None:
+            return
+        from gcs.logbook import write_metadata
+
+        links = [
+            [round(e.t, 3), e.addr, "lost" if e.alert else "regained"]
+            for e in self.events
+            if e.kind == "link" and ("lost" in e.text or "recovered" in e.text)
+        ]
+        meta = {
+            **self._meta,
+            "duration": round(self.now() - self._meta["t_start"], 3),
+            "link_events": links,
+            "alerts": sum(e.alert for e in self.events),
+        }
+        with contextlib.suppress(OSError):
+            write_metadata(self.run_folder, meta)
 
     _ensure_run_folder = ensure_run_folder
 
@@ -309,5 +340,6 @@ class StationCore:
             lg = self.loggers.pop(addr)
             self.scribe.submit(lg.close)
         self.adapter.close()
+        self._final_metadata()
         self.eventlog.close()
         self.scribe.close()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -230,6 +231,14 @@ def test_every_log_of_a_uav_run_loads_with_numpy(capsys, tmp_path):
     assert len(txt) == 3 and (folder / "events.log").exists()
     for f in txt:
         assert np.loadtxt(f, comments="%").size > 0
+    # the run lists by name and exports (issue 12 item 12)
+    assert main(["logs", "list", "--logs", str(tmp_path)]) == 0
+    listed = capsys.readouterr().out
+    assert "follow1-2" in listed and "  ?  " not in listed
+    assert main(["logs", "export", str(folder), "--mat"]) == 0
+    assert list(folder.glob("*.mat"))
+    meta = json.loads((folder / "metadata.json").read_text())
+    assert meta["kind"] == "uav" and meta["duration"] > 5 and meta["link_events"] == []
 
 
 def test_telemetry_exits_nonzero_when_the_link_died(capsys, tmp_path):
