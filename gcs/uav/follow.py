@@ -380,14 +380,17 @@ class FollowerMode:
     def summary(self) -> list[str]:
         """The end-of-run lines of `gcs uav follow`: never "nan" (n/a and why instead)."""
         n = len(self.errors)
+        why = (
+            "follower mode never started"
+            if self.sent == 0
+            else "the follower never flew a full second in formation"
+        )
         if n:
             keep = f"RMS {rms(self.errors):.1f} m, worst {max(self.errors):.1f} m ({n} samples)"
         else:
-            keep = "n/a (the follower never flew a full second in formation)"
+            keep = f"n/a ({why})"
         sep = (
-            f"{self.min_separation:.1f} m"
-            if math.isfinite(self.min_separation)
-            else "n/a (no leader and follower telemetry at the same time)"
+            f"{self.min_separation:.1f} m" if math.isfinite(self.min_separation) else f"n/a ({why})"
         )
         return [
             f"station-keeping error: {keep}",
