@@ -265,14 +265,14 @@ def test_telemetry_exits_nonzero_when_the_link_died(capsys, tmp_path):
                 break
             except OSError:
                 time.sleep(0.1)
-        threading.Timer(1.5, proc.kill).start()
+        threading.Timer(1.0, proc.kill).start()
         code, out, _ = run(
             capsys,
             "--link",
             f"tcp://127.0.0.1:{port}",
             "telemetry",
             "--seconds",
-            "5",
+            "4",
             "--logs",
             str(tmp_path / "logs"),
         )
