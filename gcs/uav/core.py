@@ -161,7 +161,12 @@ class StationCore:
 
     # --- events and link state -------------------------------------------------------------
     def _event(self, addr: int, kind: str, text: str, alert: bool = False) -> Event:
-        return self.eventlog.add(addr, kind, text, alert)
+        """Log an event; the first alert opens the run folder (on the writer thread), so
+        every alert reaches events.log even when no telemetry log was started."""
+        ev = self.eventlog.add(addr, kind, text, alert)
+        if alert and self.run_folder is None:
+            self.scribe.submit(self.ensure_run_folder)
+        return ev
 
     def alerts(self) -> list[Event]:
         """Unacknowledged alerts (failsafes, uncommanded modes, lost links, suspensions)."""

@@ -85,3 +85,15 @@ def test_a_failsafe_fired_before_the_station_started_is_an_alert(tmp_path):
     assert any(e.kind == "failsafe" and "gps_loss" in e.text for e in st.alerts())
     assert st.airborne(1)
     st.close()
+
+
+def test_an_alert_reaches_events_log_without_any_telemetry_log(tmp_path):
+    st = UavStation("sim://?aircraft=1&state=airborne", poll=[1], logs_dir=tmp_path)
+    assert st.set_failsafes(1, gps_timeout=1.0).ok
+    st.world.aircraft(1).gps_available = False
+    st.run_for(4.0)
+    assert any(e.kind == "failsafe" for e in st.alerts())
+    st.close()
+    (folder,) = tmp_path.iterdir()
+    text = (folder / "events.log").read_text()
+    assert "ALERT failsafe triggered: gps_loss" in text
