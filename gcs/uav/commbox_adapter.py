@@ -222,8 +222,10 @@ def open_commbox(link: str, *, ack_timeout, retries, poll_period, seed, clock_t)
     world = None
     lockstep = False
     if link.startswith("sim://"):
+        from gcs.uav.limits import check_sim_url
         from sim.uav.link import open_sim
 
+        check_sim_url(link)
         world, transport, spec = open_sim(link)
         lockstep = spec.clock == "sim"
         clock = clock_t if lockstep else transport.now

@@ -109,6 +109,41 @@ def check_position(lat: float, lon: float, what: str) -> None:
         raise LimitError(f"{what} is not a valid position ({exc})") from None
 
 
+SIM_RANGES = {
+    "aircraft": (1, 64),
+    "loss": (0.0, 1.0),
+    "duplicate": (0.0, 1.0),
+    "corrupt": (0.0, 1.0),
+    "delay": (0.0, 60000.0),
+    "baud": (300.0, 1e7),
+    "wind": (-50.0, 50.0),
+}
+"""sim:// options (aircraft count, fault probabilities, delay ms, baud, wind m/s per axis)."""
+
+
+def check_sim_url(url: str) -> None:
+    """Raises ValueError (one line naming the option) for a sim:// link whose options the
+    simulator cannot run: NaN, inf, probabilities outside 0..1, thousands of aircraft."""
+    from sim.uav.link import parse_sim_url
+
+    spec = parse_sim_url(url)
+    f = spec.faults
+    values = {
+        "aircraft": [spec.aircraft],
+        "loss": [f.loss] if f else [],
+        "duplicate": [f.duplicate] if f else [],
+        "corrupt": [f.corrupt] if f else [],
+        "delay": [f.delay_ms] if f else [],
+        "baud": [] if spec.baud is None else [spec.baud],
+        "wind": list(spec.wind),
+    }
+    for name, vs in values.items():
+        lo, hi = SIM_RANGES[name]
+        for v in vs:
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"{url}: {name}={v:g} out of range {lo:g}..{hi:g}")
+
+
 def argtype(name: str, integer: bool = False):
     """An argparse `type=` that checks the value against FIELDS[name] (argparse: exit 2)."""
     import argparse

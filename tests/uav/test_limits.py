@@ -103,3 +103,21 @@ def test_limits_table_is_documented():
     doc = (Path(__file__).parents[2] / "docs" / "uav.md").read_text()
     for name in FIELDS:
         assert f"`{name}`" in doc, name
+
+
+@pytest.mark.parametrize(
+    "url",
+    [
+        "sim://?aircraft=0",
+        "sim://?aircraft=100000000",
+        "sim://?loss=nan",
+        "sim://?loss=2",
+        "sim://?delay=inf",
+        "sim://?wind=nan,0",
+        "sim://?baud=0",
+    ],
+)
+def test_sim_link_options_checked(capsys, url):
+    assert main(["uav", "--link", url, "status"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "out of range" in err and "Traceback" not in err
