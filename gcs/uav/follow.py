@@ -77,6 +77,8 @@ class FollowerMode:
         self.stop_reason = ""
         self.wp_log = None
         self._next = 0.0
+        self._nav_since = math.inf
+        """Station time navigation was acknowledged: later telemetry must show nav."""
         self.course_window = 1.0
         """Seconds of leader course history for its course rate."""
         self.use_desired_course = True
@@ -180,6 +182,7 @@ class FollowerMode:
         r = modes.set_mode(st, self.follower, Mode.NAV)
         if not r:
             return r
+        self._nav_since = st.now()
         self.active = True
         self.suspended = False
         self._next = st.now() + self.period
@@ -272,6 +275,23 @@ class FollowerMode:
         problem = self.leader_problem()
         if problem is not None:
             self.suspend(problem)
+            return
+        problem = self.follower_problem()
+        if problem is not None:
+            self.suspend(problem, loiter=False)
+
+    def follower_problem(self) -> str | None:
+        """The follower itself left navigation (a failsafe of its own: its autopilot's action
+        stands, the station only stops sending) or its link is lost."""
+        st, f = self.st, self.follower
+        if st.link_state(f) == "lost":
+            return f"follower {f} link lost"
+        ft = st.telemetry(f)
+        if ft is None or not ft.std or ft.t_std <= self._nav_since:
+            return None  # no telemetry since navigation was acknowledged yet
+        if ft.mode != Mode.NAV:
+            return f"follower {f} left nav on its own (now {mode_name(ft.mode)})"
+        return None
 
     def tick(self, now: float) -> None:
         self.check(now)
@@ -335,22 +355,26 @@ class FollowerMode:
         if self.tick in self.st.tickers:
             self.st.tickers.remove(self.tick)
 
-    def suspend(self, reason: str) -> None:
+    def suspend(self, reason: str, loiter: bool = True) -> None:
         """A guard failed: loiter where it is at its altitude (not blocking), alert, and wait
-        for the operator to resume."""
+        for the operator to resume. loiter=False: the follower's own autopilot acted (its
+        failsafe), so the station only stops sending."""
         if not self.active:
             return
         self._halt()
         self.suspended = True
         self.stop_reason = reason
-        modes.set_mode(self.st, self.follower, Mode.LOITER, wait=False)
-        ft = self.st.telemetry(self.follower)
-        at = f" at {ft.alt:.0f} m" if ft is not None and math.isfinite(ft.alt) else ""
+        if loiter:
+            modes.set_mode(self.st, self.follower, Mode.LOITER, wait=False)
+            ft = self.st.telemetry(self.follower)
+            at = f" at {ft.alt:.0f} m" if ft is not None and math.isfinite(ft.alt) else ""
+            then = f"aircraft {self.follower} loitering{at}"
+        else:
+            then = "no more follower waypoints"
         self.st._event(
             self.follower,
             "follower",
-            f"follower suspended: {reason}; aircraft {self.follower} loitering{at} "
-            "until the operator resumes",
+            f"follower suspended: {reason}; {then} until the operator resumes",
             alert=True,
         )
 

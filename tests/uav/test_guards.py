@@ -105,3 +105,21 @@ def test_commanded_follower_altitude_never_below_the_floor(tmp_path):
     (log,) = st.run_folder.glob("aircraft2-follower-waypoints-*.txt")
     alt = read_log(log)["alt"]
     assert len(alt) > 10 and np.all(alt >= DEFAULT_ALT_FLOOR)
+
+
+def test_follower_failsafe_stops_the_waypoints_and_keeps_its_action(tmp_path):
+    st = UavStation("sim://?aircraft=2&state=airborne", poll=[1, 2], logs_dir=tmp_path)
+    st.run_for(1.0)
+    assert st.set_failsafes(2).ok
+    assert st.enable_follower(1, 2).ok
+    st.run_for(5.0)
+    ap2 = st.world.autopilots[2]
+    ap2.aircraft.soc = 0.3  # the follower's own low battery: its autopilot goes home
+    st.run_for(3.0)
+    assert ap2.mode == Mode.HOME  # the station did not command loiter over it
+    alert = next(e for e in st.alerts() if e.kind == "follower")
+    assert "follower 2 left nav on its own (now home)" in alert.text
+    n = len(ap2.executed)
+    st.run_for(5.0)
+    assert len(ap2.executed) == n and ap2.mode == Mode.HOME  # nothing more sent
+    st.close()
