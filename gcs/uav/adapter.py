@@ -1,5 +1,6 @@
 """The autopilot adapter: what the link-independent UAV station core needs from one autopilot
-family (CommBox/Kestrel in `gcs.uav.commbox_adapter`, MAVLink beside it).
+family (CommBox/Kestrel in `gcs.uav.commbox_adapter`, MAVLink beside it). `gcs.uav.links`
+picks the adapter by the link URL and says what its opener takes and returns.
 
 The core speaks one vocabulary whatever the family:
 

@@ -19,9 +19,9 @@ from drivers.commbox import packets as P
 from drivers.commbox.packets import Mode
 from gcs.uav import limits, modes, preflight, telemetry_log, waypoints
 from gcs.uav.adapter import FailsafeSettings
-from gcs.uav.commbox_adapter import open_commbox
 from gcs.uav.core import CommandRecord, StationCore
 from gcs.uav.events import Event
+from gcs.uav.links import open_adapter
 from gcs.uav.results import OpResult
 
 __all__ = [
@@ -48,7 +48,7 @@ class UavStation(StationCore):
         run_name: str = "uav",
         seed: int | None = None,
     ) -> None:
-        adapter, self.world, lockstep, clock = open_commbox(
+        adapter, self.world, lockstep, clock = open_adapter(
             link,
             ack_timeout=ack_timeout,
             retries=retries,
@@ -64,7 +64,8 @@ class UavStation(StationCore):
 
     @property
     def client(self):
-        """The CommBox client (queues, polling, link health) of a CommBox link."""
+        """The CommBox client (queues, polling, link health) of a CommBox link; the console
+        and older scripts read it. Link-independent code uses `adapter`."""
         return self.adapter.client
 
     @property
