@@ -181,8 +181,9 @@ class StationCore:
 
     def _watch_links(self, now: float) -> None:
         """Report each change of `link_state` (the one definition, gcs.uav.linkstate)."""
-        for addr in sorted(set(self.adapter.poll_addrs) | self.adapter.known):
-            new = self.links.transition(addr, now, self._misses(addr))
+        polled = set(self.adapter.poll_addrs)
+        for addr in sorted(polled | self.adapter.known):
+            new = self.links.transition(addr, now, self._misses(addr), addr in polled)
             if new == LOST:
                 age = self.links.age(addr, now)
                 self._event(addr, "link", f"link lost: no telemetry for {age:.1f} s", alert=True)
@@ -191,7 +192,8 @@ class StationCore:
 
     def link_state(self, addr: int) -> str:
         """ "ok", "lost" or "unknown" (no telemetry yet): see gcs.uav.linkstate."""
-        return self.links.evaluate(addr, self.now(), self._misses(addr))
+        polled = addr in self.adapter.poll_addrs
+        return self.links.evaluate(addr, self.now(), self._misses(addr), polled)
 
     def airborne(self, addr: int) -> bool:
         """The aircraft is flying, by its last telemetry (False when none)."""

@@ -5,7 +5,8 @@ An aircraft's link is **lost** when both hold:
 
 - no telemetry from it for `lost_after` seconds (station clock), and
 - the station did ask: at least `min_misses` telemetry requests to it went unanswered since
-  its last telemetry, or the link itself failed (transport error) since then.
+  its last telemetry, or the link itself failed (transport error) since then, or the
+  aircraft is not polled (broadcast telemetry: it was to speak on its own).
 
 The second condition is what keeps a stalled station (a loaded CPU, a slow disk, the UI)
 from calling a healthy radio lost: while the station is not running it sends no requests,
@@ -48,7 +49,7 @@ class LinkMonitor:
         with self.lock:
             self._failed_at = t
 
-    def evaluate(self, addr: int, now: float, misses: int) -> str:
+    def evaluate(self, addr: int, now: float, misses: int, polled: bool = True) -> str:
         """The link state of `addr` now; `misses` = its unanswered-request counter now."""
         with self.lock:
             lk = self._links.get(addr)
@@ -56,14 +57,15 @@ class LinkMonitor:
                 return UNKNOWN
             silent = now - lk.last_telemetry > self.lost_after
             asked = (
-                misses - lk.misses_at_last >= self.min_misses
+                not polled
+                or misses - lk.misses_at_last >= self.min_misses
                 or self._failed_at >= lk.last_telemetry
             )
             return LOST if silent and asked else OK
 
-    def transition(self, addr: int, now: float, misses: int) -> str | None:
+    def transition(self, addr: int, now: float, misses: int, polled: bool = True) -> str | None:
         """The new state of `addr` when it changed since the last call, else None."""
-        state = self.evaluate(addr, now, misses)
+        state = self.evaluate(addr, now, misses, polled)
         with self.lock:
             lk = self._links.get(addr)
             if lk is None or state == lk.state:

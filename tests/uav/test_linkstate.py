@@ -112,3 +112,15 @@ def test_killed_simulator_gives_lost_link_within_threshold(sim_process, tmp_path
             assert abs(ev.t - (last + st.links.lost_after)) <= 0.5, (ev.t, last)
     finally:
         st.close()
+
+
+def test_a_silent_broadcasting_aircraft_is_lost(tmp_path):
+    st = UavStation("sim://?aircraft=1&state=airborne", logs_dir=tmp_path)
+    assert st.set_broadcast(1, True).ok
+    st.run_for(2.0)
+    assert st.link_state(1) == "ok"
+    st.world.silent.add(1)
+    st.run_for(st.links.lost_after + 1.0)
+    assert st.link_state(1) == "lost"
+    assert any(e.kind == "link" and e.alert for e in st.events)
+    st.close()
