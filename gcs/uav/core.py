@@ -64,7 +64,8 @@ class StationCore:
         self.lockstep = lockstep
         self.link = link
         self.store = TelemetryStore()
-        self.scribe = Scribe(threaded=not lockstep)
+        self.scribe = Scribe(threaded=not lockstep, on_error=self._write_failed)
+        self._write_errors: set[str] = set()
         """Every disk write goes through it: polling never waits behind a file."""
         self.eventlog = EventLog(self.now, self.scribe)
         self._lock = self.eventlog.lock
@@ -167,6 +168,13 @@ class StationCore:
         if alert and self.run_folder is None:
             self.scribe.submit(self.ensure_run_folder)
         return ev
+
+    def _write_failed(self, msg: str) -> None:
+        """A log or event write failed: one alert per distinct reason (no loop when the event
+        file itself cannot be written)."""
+        if msg not in self._write_errors:
+            self._write_errors.add(msg)
+            self.eventlog.add(0, "error", msg, alert=True)
 
     def alerts(self) -> list[Event]:
         """Unacknowledged alerts (failsafes, uncommanded modes, lost links, suspensions)."""

@@ -11,8 +11,10 @@ from collections.abc import Callable
 
 
 class Scribe:
-    def __init__(self, threaded: bool) -> None:
+    def __init__(self, threaded: bool, on_error: Callable[[str], None] | None = None) -> None:
         self.errors: list[str] = []
+        self.on_error = on_error
+        """Told (from the writer thread) each write that failed: a full disk, a closed file."""
         self._q: queue.SimpleQueue | None = None
         self._thread: threading.Thread | None = None
         if threaded:
@@ -45,7 +47,10 @@ class Scribe:
         try:
             fn(*args)
         except (OSError, ValueError) as exc:  # a full disk must not stop the station
-            self.errors.append(f"{getattr(fn, '__qualname__', fn)}: {exc}")
+            msg = f"log write failed: {exc}"
+            self.errors.append(msg)
+            if self.on_error is not None:
+                self.on_error(msg)
 
     def _run(self) -> None:
         q = self._q

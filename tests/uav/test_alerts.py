@@ -97,3 +97,19 @@ def test_an_alert_reaches_events_log_without_any_telemetry_log(tmp_path):
     (folder,) = tmp_path.iterdir()
     text = (folder / "events.log").read_text()
     assert "ALERT failsafe triggered: gps_loss" in text
+
+
+def test_a_failed_log_write_is_an_alert_and_polling_goes_on(tmp_path):
+    st = UavStation("sim://?aircraft=1&state=airborne", poll=[1], logs_dir=tmp_path)
+    st.start_telemetry_log(1)
+    lg = st.loggers[1]
+
+    def full_disk(row):
+        raise OSError(28, "No space left on device")
+
+    lg.write_row = full_disk  # type: ignore[method-assign]
+    st.run_for(3.0)
+    errs = [e for e in st.alerts() if e.kind == "error"]
+    assert len(errs) == 1 and "No space left" in errs[0].text
+    assert st.link_state(1) == "ok" and lg.lines >= 5
+    st.close()
