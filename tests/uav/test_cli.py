@@ -281,3 +281,50 @@ def test_telemetry_exits_nonzero_when_the_link_died(capsys, tmp_path):
         proc.wait(5)
     assert code == 1 and "LINK LOST" in out
     assert Path(out.strip().splitlines()[-1]).exists()
+
+
+def test_follow_progress_is_one_line_rewritten_on_a_terminal(tmp_path):
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs",
+            "uav",
+            "--link",
+            "sim://?state=airborne",
+            "--logs",
+            str(tmp_path),
+            "follow",
+            "--leader",
+            "1",
+            "--follower",
+            "2",
+            "--duration",
+            "12",
+        ],
+        stdout=slave,
+        stderr=slave,
+        env={**os.environ, "PYTHONPATH": os.getcwd()},
+    )
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(60)
+    os.close(master)
+    out = b"".join(chunks).decode()
+    assert proc.returncode == 0, out
+    assert out.count("\r\x1b[K") >= 3  # the progress line rewritten in place, once a second
+    assert "station-keeping error: RMS" in out and "nan" not in out.lower()
