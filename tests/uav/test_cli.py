@@ -306,7 +306,7 @@ def test_follow_progress_is_one_line_rewritten_on_a_terminal(tmp_path):
             "--follower",
             "2",
             "--duration",
-            "12",
+            "6",
         ],
         stdout=slave,
         stderr=slave,
