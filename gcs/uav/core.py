@@ -15,7 +15,7 @@ from pathlib import Path
 
 from gcs.uav.adapter import AutopilotAdapter, Pending
 from gcs.uav.events import Event, EventLog
-from gcs.uav.linkstate import LOST, OK, LinkMonitor
+from gcs.uav.linkstate import LOST, OK, STALL, LinkMonitor
 from gcs.uav.results import OpResult
 from gcs.uav.scribe import Scribe
 from gcs.uav.telemetry import Telemetry, TelemetryLogger, TelemetryStore
@@ -99,7 +99,12 @@ class StationCore:
     _t = 0.0
     """Lock-step station time (s)."""
 
+    _last_tick = math.nan
+
     def _tick(self, now: float) -> None:
+        if now - self._last_tick > STALL:
+            self.links.station_paused(now)
+        self._last_tick = now
         for fn in list(self.tickers):
             fn(now)
 

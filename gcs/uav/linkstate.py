@@ -10,7 +10,11 @@ An aircraft's link is **lost** when both hold:
 
 The second condition is what keeps a stalled station (a loaded CPU, a slow disk, the UI)
 from calling a healthy radio lost: while the station is not running it sends no requests,
-so none can go unanswered. It is **unknown** before the first telemetry, **ok** otherwise.
+so none can go unanswered. A whole-process pause (a garbage collection of a large heap
+stops every thread, the in-process simulator too) is seen by the station's tick as a gap
+longer than `STALL` s: silence is then counted only from the end of the pause, so the
+requests that time out while everything catches up do not make a lost link. It is
+**unknown** before the first telemetry, **ok** otherwise.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ import threading
 from dataclasses import dataclass
 
 OK, LOST, UNKNOWN = "ok", "lost", "unknown"
+STALL = 0.5
+"""s: a gap between two station ticks longer than this is a pause of the station itself."""
 
 
 @dataclass
@@ -37,6 +43,7 @@ class LinkMonitor:
         self.lock = threading.Lock()
         self._links: dict[int, _Link] = {}
         self._failed_at = -math.inf
+        self._resumed_at = -math.inf
 
     def telemetry(self, addr: int, t: float, misses: int) -> None:
         """Telemetry from `addr` at `t`; `misses` = its unanswered requests so far (a counter)."""
@@ -44,6 +51,11 @@ class LinkMonitor:
             lk = self._links.setdefault(addr, _Link())
             lk.last_telemetry = t
             lk.misses_at_last = misses
+
+    def station_paused(self, t_resumed: float) -> None:
+        """The station itself did not run until `t_resumed` (s): count silence from there."""
+        with self.lock:
+            self._resumed_at = t_resumed
 
     def link_failed(self, t: float) -> None:
         with self.lock:
@@ -55,7 +67,7 @@ class LinkMonitor:
             lk = self._links.get(addr)
             if lk is None or math.isnan(lk.last_telemetry):
                 return UNKNOWN
-            silent = now - lk.last_telemetry > self.lost_after
+            silent = now - max(lk.last_telemetry, self._resumed_at) > self.lost_after
             asked = (
                 not polled
                 or misses - lk.misses_at_last >= self.min_misses
