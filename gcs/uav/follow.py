@@ -10,6 +10,7 @@ below `alt_floor` metres above home."""
 from __future__ import annotations
 
 import math
+import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,7 +20,7 @@ from controllers.geodesy import latlon_offset, offset_latlon
 from drivers.commbox import packets as P
 from drivers.commbox.packets import Mode, WpKind, WpSlot
 from gcs.logbook import LogWriter
-from gcs.uav import limits, modes, preflight, waypoints
+from gcs.uav import limits, modes, preflight, telemetry_log, waypoints
 from gcs.uav.adapter import FailsafeSettings
 from gcs.uav.results import OpResult
 from gcs.uav.watch import failsafe_names, mode_name
@@ -135,15 +136,20 @@ class FollowerMode:
         return None
 
     def enable(self) -> OpResult:
+        """Poll both, check the guards on fresh telemetry, start the logs, then `_start`."""
         st = self.st
         st.start_polling(sorted({*st.adapter.poll_addrs, self.leader, self.follower}))
-        st.start_telemetry_log(self.leader, "leader")
-        st.start_telemetry_log(self.follower, "follower")
+        st.fresh_telemetry(self.follower, max_age=0.0)
+        st.fresh_telemetry(self.leader, max_age=0.0)
+        problem = self.leader_problem()
+        if problem is not None:
+            st._event(self.follower, "refused", f"follow refused: {problem}")
+            return OpResult(False, f"follow refused: {problem}")
+        telemetry_log.start(st, self.leader, "leader")
+        telemetry_log.start(st, self.follower, "follower")
         folder = st.ensure_run_folder()
         if self.wp_log is None:
-            import time as _t
-
-            stamp = _t.strftime("%Y%m%d-%H%M%S")
+            stamp = time.strftime("%Y%m%d-%H%M%S")
             self.wp_log = LogWriter(
                 folder / f"aircraft{self.follower}-follower-waypoints-{stamp}.txt",
                 WAYPOINT_COLUMNS,
@@ -155,8 +161,6 @@ class FollowerMode:
                     "airspeed m/s, lat/lon deg, radius m, e_along/e_cross/distance m",
                 ],
             )
-        st.fresh_telemetry(self.follower, max_age=0.0)
-        st.fresh_telemetry(self.leader, max_age=0.0)
         r = self._start()
         if r:
             st._event(self.follower, "follower", f"follower enabled on leader {self.leader}")
