@@ -255,7 +255,7 @@ def _follow(args) -> int:
     fm: FollowerMode | None = None
     progress = _Progress()
     try:
-        st._ensure_run_folder()
+        st.ensure_run_folder()
         print(f"run folder: {st.run_folder}", flush=True)
         r, fm = start_formation(
             st,

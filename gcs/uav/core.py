@@ -113,7 +113,7 @@ class StationCore:
             try:
                 self._tick(self.now())
             except Exception as exc:  # noqa: BLE001 - keep the station alive, report it
-                self._event(0, "error", f"station tick failed: {exc!r}")
+                self.event(0, "error", f"station tick failed: {exc!r}")
 
     def run_for(self, seconds: float) -> None:
         """Keep the link running (polling, logging) for `seconds` of station time."""
@@ -162,17 +162,19 @@ class StationCore:
     def refuse(self, addr: int, what: str, exc: Exception) -> OpResult:
         """A value that cannot be flown: refused before anything is sent, and said so."""
         text = f"{what} refused before sending: {exc}"
-        self._event(addr, "refused", text)
+        self.event(addr, "refused", text)
         return OpResult(False, f"aircraft {addr}: {text}")
 
     # --- events and link state -------------------------------------------------------------
-    def _event(self, addr: int, kind: str, text: str, alert: bool = False) -> Event:
+    def event(self, addr: int, kind: str, text: str, alert: bool = False) -> Event:
         """Log an event; the first alert opens the run folder (on the writer thread), so
         every alert reaches events.log even when no telemetry log was started."""
         ev = self.eventlog.add(addr, kind, text, alert)
         if alert and self.run_folder is None:
             self.scribe.submit(self.ensure_run_folder)
         return ev
+
+    _event = event
 
     def _write_failed(self, msg: str) -> None:
         """A log or event write failed: one alert per distinct reason (no loop when the event
@@ -199,9 +201,9 @@ class StationCore:
             new = self.links.transition(addr, now, self._misses(addr), addr in polled)
             if new == LOST:
                 age = self.links.age(addr, now)
-                self._event(addr, "link", f"link lost: no telemetry for {age:.1f} s", alert=True)
+                self.event(addr, "link", f"link lost: no telemetry for {age:.1f} s", alert=True)
             elif new == OK:
-                self._event(addr, "link", "link recovered: telemetry resumed")
+                self.event(addr, "link", "link recovered: telemetry resumed")
 
     def link_state(self, addr: int) -> str:
         """ "ok", "lost" or "unknown" (no telemetry yet): see gcs.uav.linkstate."""
@@ -223,7 +225,7 @@ class StationCore:
             self.links.telemetry(addr, t, self._misses(addr))
             if kind == "std":
                 for f in self.watch.telemetry(addr, obj):  # type: ignore[arg-type]
-                    self._event(addr, f.kind, f.text, alert=f.alert)
+                    self.event(addr, f.kind, f.text, alert=f.alert)
         elif kind == "cycle":
             lg = self.loggers.get(addr)
             tel = self.store.latest(addr)
@@ -232,15 +234,15 @@ class StationCore:
                 self.scribe.submit(lg.write_row, tel.row(t))
         elif kind in ("refused", "failed"):
             text = f"{obj.desc}: {obj.reason}" if kind == "refused" else obj.reason
-            self._event(addr, kind, text)
+            self.event(addr, kind, text)
         elif kind == "error":
             self.links.link_failed(t)
-            self._event(addr, "link", str(obj))
+            self.event(addr, "link", str(obj))
 
     # --- telemetry -------------------------------------------------------------------------
     def start_polling(self, addrs: Sequence[int], period: float | None = None) -> None:
         self.adapter.set_polling(list(addrs), period)
-        self._event(0, "polling", f"polling aircraft {list(addrs)}")
+        self.event(0, "polling", f"polling aircraft {list(addrs)}")
 
     def stop_polling(self) -> None:
         self.adapter.set_polling([])

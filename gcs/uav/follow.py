@@ -143,7 +143,7 @@ class FollowerMode:
         st.fresh_telemetry(self.leader, max_age=0.0)
         problem = self.leader_problem()
         if problem is not None:
-            st._event(self.follower, "refused", f"follow refused: {problem}")
+            st.event(self.follower, "refused", f"follow refused: {problem}")
             return OpResult(False, f"follow refused: {problem}")
         telemetry_log.start(st, self.leader, "leader")
         telemetry_log.start(st, self.follower, "follower")
@@ -163,7 +163,7 @@ class FollowerMode:
             )
         r = self._start()
         if r:
-            st._event(self.follower, "follower", f"follower enabled on leader {self.leader}")
+            st.event(self.follower, "follower", f"follower enabled on leader {self.leader}")
         return r
 
     def _start(self) -> OpResult:
@@ -171,7 +171,7 @@ class FollowerMode:
         st = self.st
         problem = self.leader_problem()
         if problem is not None:
-            st._event(self.follower, "refused", f"follow refused: {problem}")
+            st.event(self.follower, "refused", f"follow refused: {problem}")
             return OpResult(False, f"follow refused: {problem}")
         wp = self._compute(st.now())
         if wp is None:
@@ -200,7 +200,7 @@ class FollowerMode:
             return OpResult(True, f"aircraft {self.follower} is following already")
         r = self._start()
         if r:
-            self.st._event(self.follower, "follower", "follower resumed by the operator")
+            self.st.event(self.follower, "follower", "follower resumed by the operator")
         return r
 
     def _compute(self, now: float):
@@ -375,7 +375,7 @@ class FollowerMode:
             then = f"aircraft {self.follower} loitering{at}"
         else:
             then = "no more follower waypoints"
-        self.st._event(
+        self.st.event(
             self.follower,
             "follower",
             f"follower suspended: {reason}; {then} until the operator resumes",
@@ -389,13 +389,13 @@ class FollowerMode:
         self._halt()
         self.stop_reason = reason
         modes.set_mode(self.st, self.follower, Mode.LOITER, wait=False)
-        self.st._event(self.follower, "follower", f"follower stopped: {reason}; loitering")
+        self.st.event(self.follower, "follower", f"follower stopped: {reason}; loitering")
 
     def disable(self) -> OpResult:
         self._halt()
         self.suspended = False
         r = modes.set_mode(self.st, self.follower, Mode.LOITER)
-        self.st._event(self.follower, "follower", "follower disabled by the operator")
+        self.st.event(self.follower, "follower", "follower disabled by the operator")
         return r
 
     def close(self) -> None:

@@ -75,7 +75,7 @@ class UavStation(StationCore):
     # --- telemetry -------------------------------------------------------------------------
     def set_broadcast(self, addr: int, on: bool) -> OpResult:
         if on and len(self.adapter.known | set(self.adapter.poll_addrs)) > 1:
-            self._event(
+            self.event(
                 addr,
                 "warning",
                 "broadcast mode with more than one aircraft: packets will collide; use polling",

@@ -17,7 +17,7 @@ def start(core: StationCore, addr: int, role: str = "") -> OpResult:
     core.loggers[addr] = lg
     if addr not in core.adapter.poll_addrs:
         core.adapter.set_polling(list(core.adapter.poll_addrs) + [addr])
-    core._event(addr, "log", f"telemetry log started: {lg.path}")
+    core.event(addr, "log", f"telemetry log started: {lg.path}")
     return OpResult(True, str(lg.path), lg.path)
 
 
@@ -27,5 +27,5 @@ def stop(core: StationCore, addr: int) -> OpResult:
         return OpResult(False, f"aircraft {addr}: no telemetry log running")
     core.scribe.submit(lg.close)
     core.scribe.sync()
-    core._event(addr, "log", f"telemetry log stopped: {lg.lines} lines in {lg.path}")
+    core.event(addr, "log", f"telemetry log stopped: {lg.lines} lines in {lg.path}")
     return OpResult(True, f"{lg.lines} lines in {lg.path}", lg.path)
