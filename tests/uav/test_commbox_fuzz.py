@@ -98,8 +98,9 @@ def test_fuzzed_endpoint_over_tcp_stays_up_and_flat(served_world, tmp_path):
     st = UavStation(srv.endpoints[0], poll=[1], logs_dir=tmp_path, seed=3)
     try:
         assert st.wait_until(lambda: st.client.link_health(1).polls_answered >= 4, 10)
-        cmd = st.send(1, P.ModeCmd(Mode.LOITER), "mode loiter")
-        assert cmd.reply is not None, cmd.reason
+        # The autopilot answers (acknowledges, or refuses: the fuzz may have made it fly).
+        served = st.zero_pressure(1)
+        assert served.ok or "refused:" in served.message, served.message
     finally:
         st.close()
     deaf.close()

@@ -91,8 +91,8 @@ def test_bogus_telemetry_and_a_failing_listener_are_survived(served_world, tmp_p
             and st.telemetry(1).nav["lon"] == math.inf
         )
         r = st.takeoff(1)
-        assert not r.ok and "not sent" in r.message and "Waypoint.lat" in r.message
-        assert any(e.kind == "refused" for e in st.events)
+        # Refused at the station's limits (gcs/uav/limits.py), before any encoding.
+        assert not r.ok and "refused before sending" in r.message and "lat 1e+30" in r.message
         assert any("listener bug" in e.text for e in st.events)
         st.client.listeners.remove(broken)
         assert _polls_answered_grow(st.client, 1)
