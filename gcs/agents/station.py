@@ -93,6 +93,11 @@ class DistributedResult:
     timing: dict[str, float | None]
     stopped: bool
 
+    @property
+    def stopped_early(self) -> bool:
+        """As `RunResult.stopped_early` (the console reads it of any run)."""
+        return self.stopped
+
 
 class DistributedRun:
     def __init__(self, cfg: DistributedConfig):

@@ -44,6 +44,12 @@ def register(subparsers) -> None:
         metavar="DIR",
         help="logs folder (default ./logs)",
     )
+    p.add_argument(
+        "--distributed",
+        action="store_true",
+        help="run experiments as agent processes over Zenoh, as gcs run --distributed does "
+        "(default: in this process)",
+    )
     p.set_defaults(func=run)
 
 

@@ -60,6 +60,40 @@ class ExperimentService:
             self.error = f"{type(exc).__name__}: {exc}"
             self.events.add("experiment", f"failed: {self.error}", "error")
 
+    def start_distributed(self, config) -> None:
+        """Start a distributed run (a `gcs.agents.station.DistributedConfig`) in the
+        background: the agents show like robots, a silent agent like a lost link."""
+        from gcs.agents.station import DistributedRun
+
+        if self.running:
+            raise RuntimeError("an experiment is already running; stop it first")
+        self._stop = threading.Event()
+        config.on_tick = self._on_tick
+        run = DistributedRun(config)
+        self.result, self.error, self._latest, self._lost = None, None, None, set()
+        self.config = None
+        self.events.add(
+            "experiment",
+            f"started {config.experiment.name} distributed over Zenoh at {config.endpoint} "
+            f"(run {run.run_name})",
+        )
+        self._thread = threading.Thread(
+            target=self._run_distributed, args=(run,), daemon=True, name="experiment"
+        )
+        self._thread.start()
+
+    def _run_distributed(self, run) -> None:
+        try:
+            result = run.run(self._stop)
+            self.result = result
+            how = "stopped" if result.stopped else "finished"
+            self.events.add(
+                "experiment", f"{how} after {result.ticks} ticks; logs in {result.run_dir}"
+            )
+        except Exception as exc:  # reported to the operator, never swallowed silently
+            self.error = f"{type(exc).__name__}: {exc}"
+            self.events.add("experiment", f"failed: {self.error}", "error")
+
     def _on_tick(self, snapshot: TickSnapshot) -> None:
         lost = set(snapshot.lost_links)
         for robot in sorted(lost - self._lost):
@@ -87,3 +121,4 @@ class ExperimentService:
             return True
         self._thread.join(timeout)
         return not self._thread.is_alive()
+

@@ -352,6 +352,7 @@ def build_app(
     tick_hz: float = 5.0,
     live: bool = True,
     autostart: bool = False,
+    distributed: bool = False,
 ) -> GcsApp:
     """The console app; pass `uav`/`experiments` to inject services (tests, fixed data)."""
     if uav is None and uav_link:
@@ -368,6 +369,7 @@ def build_app(
         experiments=experiments,
         time_scale=time_scale,
         duration=duration,
+        distributed=distributed,
     )
     if autostart:
         console.start()
@@ -393,6 +395,7 @@ def app_from_args(args: argparse.Namespace) -> GcsApp:
         parse_robot_links(getattr(args, "robot", None)),
         getattr(args, "uav_link", "sim://"),
         getattr(args, "logs", "logs"),
+        distributed=getattr(args, "distributed", False),
     )
 
 

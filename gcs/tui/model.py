@@ -191,8 +191,13 @@ class Console:
         duration: float | None = None,
         leader: int = 1,
         follower: int = 2,
+        distributed: bool = False,
     ):
         self.logs_dir = Path(logs_dir)
+        self.distributed = distributed
+        """Runs start as agent processes over Zenoh (`gcs tui --distributed`)."""
+        self.distributed_options: dict = {}
+        """Further `DistributedConfig` settings (endpoint, sim_port, ...) of those runs."""
         self.events = experiments.events if experiments is not None else EventLog()
         self.experiments = experiments or ExperimentService(self.events)
         self.uav = uav
@@ -274,7 +279,24 @@ class Console:
 
     def start(self) -> None:
         self.history.clear()
-        self.experiments.start(self.run_config())
+        if self.distributed:
+            self.experiments.start_distributed(self.distributed_config())
+        else:
+            self.experiments.start(self.run_config())
+
+    def distributed_config(self):
+        """The next run as agents over Zenoh: the same experiment, path, duration and links."""
+        from gcs.agents.station import DistributedConfig
+
+        config = self.run_config()
+        return DistributedConfig(
+            config.experiment,
+            path=config.path,
+            duration=config.duration,
+            logs_dir=Path(config.logs_dir),
+            links=dict(config.links),
+            **self.distributed_options,
+        )
 
     def stop(self) -> None:
         self.experiments.stop()
