@@ -68,6 +68,8 @@ def final_errors(folder: Path) -> dict[str, float]:
 def trajectory_rms(a: Path, b: Path) -> float:
     diffs = []
     for path in sorted(a.glob("robot*.txt")):
+        if not (b / path.name).exists():  # a robot that does not run in the other
+            continue
         la, lb = read_log(path), read_log(b / path.name)
         n = min(len(la["t"]), len(lb["t"]))
         d = np.hypot(la["x"][:n] - lb["x"][:n], la["y"][:n] - lb["y"][:n])

@@ -30,8 +30,8 @@ from gcs.agents.core import reference_payload
 from gcs.experiment.edf import Experiment, format_edf
 from gcs.experiment.planner import Planner, PlannerConfig
 from gcs.logbook import LogWriter, create_run_folder, write_metadata
-from gcs.runner.runner import PLANNER_COLUMNS, ROBOT_COLUMNS, TickSnapshot
-from sim.placement import circle_placement
+from gcs.runner.runner import PLANNER_COLUMNS, ROBOT_COLUMNS, TickSnapshot, enabled_robots
+from sim.placement import team_placement
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +108,12 @@ class DistributedRun:
         self.planner = Planner(exp, PlannerConfig(path=cfg.path, period=cfg.period))
         stage_s = self.planner.config.stage_seconds
         self.duration = 9 * stage_s if cfg.duration is None else cfg.duration
-        self.placement = circle_placement(self.n, cfg.placement_radius)
+        self.robots = [int(r) + 1 for r in np.flatnonzero(enabled_robots(exp, None))]
+        """Robot numbers that run (a code other than 0 in some stage), as in process."""
+        self.placement = np.full((self.n, 3), np.nan)
+        self.placement[np.array(self.robots) - 1] = team_placement(
+            len(self.robots), cfg.placement_radius
+        )
         self._lock = threading.Lock()
         self._messages: dict[int, dict[int, Payload]] = {}
         """tick k → robot → message."""
@@ -164,7 +169,12 @@ class DistributedRun:
 
     # --- processes -----------------------------------------------------------------------
     def _link(self, robot: int) -> str:
-        return self.cfg.links.get(robot, f"tcp://127.0.0.1:{self.cfg.sim_port + robot - 1}")
+        """The robot's own link, or its port on the `gcs sim` the station starts (the k-th
+        simulated robot on sim_port + k - 1)."""
+        if robot in self.cfg.links:
+            return self.cfg.links[robot]
+        simulated = [r for r in self.robots if r not in self.cfg.links]
+        return f"tcp://127.0.0.1:{self.cfg.sim_port + simulated.index(robot)}"
 
     def agent_command(self, robot: int) -> list[str]:
         return [
@@ -176,11 +186,12 @@ class DistributedRun:
         """The simulated robots (when some robot has no link of its own) and the agents."""
         if self.cfg.agents == "external":
             return
-        if any(r not in self.cfg.links for r in range(1, self.n + 1)):
-            self._spawn([sys.executable, "-m", "gcs", "sim", "--robots", str(self.n),
+        simulated = [r for r in self.robots if r not in self.cfg.links]
+        if simulated:
+            self._spawn([sys.executable, "-m", "gcs", "sim", "--robots", str(len(simulated)),
                          "--port", str(self.cfg.sim_port)])  # fmt: skip
-            _wait_ports(self.cfg.sim_port, self.n, timeout=20.0)
-        for robot in range(1, self.n + 1):
+            _wait_ports(self.cfg.sim_port, len(simulated), timeout=20.0)
+        for robot in self.robots:
             cmd = self.agent_command(robot)
             host = self.cfg.hosts.get(robot)
             if host:  # OpenSSH with the user's keys: no password is ever stored here
@@ -221,7 +232,9 @@ class DistributedRun:
         stopped = False
         try:
             self.start_processes()
-            self._event(f"run {self.run_name}: waiting for {self.n} agents on {cfg.endpoint}")
+            self._event(
+                f"run {self.run_name}: waiting for {len(self.robots)} agents on {cfg.endpoint}"
+            )
             if not self._place(sched_pub, stop):
                 stopped = True
                 return self._result(run_dir, 0, wall0, stopped)
@@ -280,8 +293,8 @@ class DistributedRun:
             pub.put(encode(schedule_payload(prep)))
             with self._lock:
                 placed = sorted(r for r, s in self._status.items() if s == 2.0)
-            if len(placed) == self.n:
-                self._event(f"all {self.n} agents placed their robots")
+            if set(placed) >= set(self.robots):
+                self._event(f"all {len(self.robots)} agents placed their robots")
                 return True
             for proc in self._procs:
                 if proc.poll() is not None:
@@ -289,7 +302,7 @@ class DistributedRun:
                     return False
             time.sleep(0.2)
         with self._lock:
-            missing = sorted(set(range(1, self.n + 1)) - set(self._status))
+            missing = sorted(set(self.robots) - set(self._status))
         self._event(f"agents not ready within {AGENTS_TIMEOUT:.0f} s: {missing}")
         return False
 
@@ -298,7 +311,7 @@ class DistributedRun:
         now = time.monotonic()
         with self._lock:
             heard = dict(self._last_heard)
-        for robot in range(1, self.n + 1):
+        for robot in self.robots:
             last = heard.get(robot)
             silent = last is None or now - last > SILENT_AFTER
             if silent and robot not in self._silent and last is not None:
@@ -326,8 +339,8 @@ class DistributedRun:
             "zenoh_endpoint": cfg.endpoint,
             "period_s": cfg.period,
             "duration_s": self.duration,
-            "robots": list(range(1, self.n + 1)),
-            "links": {str(r): self._link(r) for r in range(1, self.n + 1)},
+            "robots": self.robots,
+            "links": {str(r): self._link(r) for r in self.robots},
             "hosts": {str(r): h for r, h in cfg.hosts.items()},
         }
         write_metadata(run_dir, self._metadata)
@@ -336,13 +349,12 @@ class DistributedRun:
             f"{self.run_name}",
             "units: s, m, rad, m/s, rad/s",
         ]
-        self._robot_logs = [
-            LogWriter(run_dir / f"robot{r}.txt", ROBOT_COLUMNS, comments)
-            for r in range(1, self.n + 1)
-        ]
+        self._robot_logs = {
+            r: LogWriter(run_dir / f"robot{r}.txt", ROBOT_COLUMNS, comments) for r in self.robots
+        }
         self._planner_log = LogWriter(run_dir / "planner.txt", PLANNER_COLUMNS, comments)
         self._events_file = open(run_dir / "events.log", "w")  # noqa: SIM115 - closed at the end
-        self._missing = dict.fromkeys(range(1, self.n + 1), 0)
+        self._missing = dict.fromkeys(self.robots, 0)
         self._last_message: dict[int, Payload] = {}
         self._codes: dict[int, tuple[np.ndarray, int]] = {}
         self.run_dir = run_dir
@@ -360,7 +372,7 @@ class DistributedRun:
         codes, stage, vc = self._codes.pop(k, (np.zeros(self.n), 0, np.full(3, np.nan)))
         t = k * self.cfg.period
         rows = np.full((self.n, len(ROBOT_COLUMNS)), np.nan)
-        for robot, writer in enumerate(self._robot_logs, start=1):
+        for robot, writer in self._robot_logs.items():
             p = got.get(robot)
             row = np.full(len(ROBOT_COLUMNS), np.nan)
             row[COLUMN["t"]], row[COLUMN["stage"]] = t, stage
@@ -398,7 +410,7 @@ class DistributedRun:
         )
 
     def _close_logs(self) -> None:
-        for writer in [*self._robot_logs, self._planner_log]:
+        for writer in [*self._robot_logs.values(), self._planner_log]:
             writer.close()
         with open(self.run_dir / "links.txt", "w") as out:
             out.write("% per-link delivery: messages agent i expected from j and received\n")

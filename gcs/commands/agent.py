@@ -124,12 +124,12 @@ def run_distributed(args: argparse.Namespace, experiment, links: dict[int, str],
     )
     run = DistributedRun(cfg)
     print(
-        f"experiment {experiment.name}: {experiment.n} agents over Zenoh at {cfg.endpoint}, "
+        f"experiment {experiment.name}: {len(run.robots)} agents over Zenoh at {cfg.endpoint}, "
         f"run {run.run_name}; path {path}; real time",
         flush=True,
     )
     if cfg.agents == "external":
-        for robot in range(1, experiment.n + 1):
+        for robot in run.robots:
             print("  " + " ".join(run.agent_command(robot)), flush=True)
     result = run.run()
     missing = sum(result.missing.values())

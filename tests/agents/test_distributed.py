@@ -47,7 +47,7 @@ def test_a_client_of_its_own_decodes_the_documented_key_space(tmp_path):
     assert sched["matrix"]["shape"] == [5, 5] and sched["codes"]["shape"] == [5]
     assert sched["last"]["values"] == [1.0]
     assert seen["gcs/<run>/reference"]["last"]["fields"]["vc"]["shape"] == [3]
-    assert seen["gcs/<run>/agent/<N>/msg"]["count"] >= 5 * 25  # 5 agents, 30 ticks
+    assert seen["gcs/<run>/agent/<N>/msg"]["count"] >= 4 * 25  # 4 agents run, 30 ticks
     # What the observer decoded is what the station logged: the last message of the run.
     last = seen["gcs/<run>/agent/<N>/msg"]["last"]
     log = read_log(run_folder(out) / f"robot{last['robot']}.txt")
