@@ -356,11 +356,15 @@ class World:
     # -- stepping -------------------------------------------------------------------------
     def _read(self) -> np.ndarray:
         """(N, 6) every robot's angle, x, y, vx, vy, ω, read from pymunk now (a new array)."""
+        return self._peek().copy()
+
+    def _peek(self) -> np.ndarray:
+        """`_read` as a view of the read buffer, valid until the next read."""
         buf = self._read_buf
         buf.clear()
         pb.get_space_bodies(self._space, _READ, buf)
         rows = np.frombuffer(buf.float_buf()).reshape(-1, _READ_WIDTH)
-        return rows[: len(self._bodies)].copy()
+        return rows[: len(self._bodies)]
 
     def _state(self) -> np.ndarray:
         """The last `_read`, kept until something moves the bodies (a step, `set_pose`,
@@ -379,11 +383,10 @@ class World:
         ramp computed for them before does not matter."""
         t = (np.arange(1, m + 1) * self._dt)[:, None, None]
         cur = self._cur
-        tgt = np.clip(self._setpoint, -self._maxes, self._maxes)
+        tgt = np.minimum(np.maximum(self._setpoint, -self._maxes), self._maxes)
         flip = cur * tgt < 0.0
-        slowing = np.abs(tgt) < np.abs(cur)
-        rt = np.where(slowing, self._dec * t, self._acc * t)
-        p = cur + np.clip(tgt - cur, -rt, rt)
+        rt = np.where(np.abs(tgt) < np.abs(cur), self._dec, self._acc) * t
+        p = cur + np.minimum(np.maximum(tgt - cur, -rt), rt)
         if flip.any():
             dec, t0 = self._dec, np.abs(cur) / self._dec
             first = cur - np.sign(cur) * dec * t
@@ -406,18 +409,22 @@ class World:
         prof = self._profile(m)
         before = self._cur
         force, K = self._force[: len(self._bodies)], self._K
+        drive = prof[:, :, [0, 0, 1]]  # per step (v, v, ω): times (cos φ, sin φ, 1) below
+        half_turn = prof[:, :, 1] * (dt / 2.0)
+        trig = np.ones_like(force)
         s = start = self._state()
         prev = start
         for j in range(m):
             if j:
-                s = self._read()
+                s = self._peek()
             if j == m - 1:
-                prev = s
-            v, w = prof[j, :, 0], prof[j, :, 1]
-            heading = s[:, 0] + s[:, 5] * dt + w * (dt / 2.0)  # mid-step heading
-            force[:, 0] = np.cos(heading) * v
-            force[:, 1] = np.sin(heading) * v
-            force[:, 2] = w
+                prev = s[:, :3].copy()
+            heading = s[:, 5] * dt
+            heading += s[:, 0]
+            heading += half_turn[j]  # mid-step heading
+            np.cos(heading, out=trig[:, 0])
+            np.sin(heading, out=trig[:, 1])
+            np.multiply(trig, drive[j], out=force)
             force -= s[:, 3:6]
             force *= K
             pb.set_space_bodies(space, _WRITE, self._write_buf)
