@@ -17,6 +17,7 @@ Visibility is part of the contract, because it is the science of the testbed:
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -68,7 +69,7 @@ class VisibilityError(RuntimeError):
 def finite_rows(values: np.ndarray) -> np.ndarray:
     """Rows of `values` (one per robot, any trailing shape) whose every component is finite:
     a NaN row is a field the robot has not published yet."""
-    flat = values.reshape(len(values), int(np.prod(values.shape[1:])))  # also for no rows
+    flat = values.reshape(len(values), math.prod(values.shape[1:]))  # also for no rows
     return np.isfinite(flat).all(axis=1)
 
 
@@ -117,6 +118,8 @@ class Messages:
     def __init__(self, arrays: dict[str, np.ndarray]):
         self._arrays = arrays
         self._published = False
+        self._unpublished = set(arrays)
+        """Fields `publish` must still make read-only (the others are already)."""
 
     @classmethod
     def allocate(cls, n: int, specs: dict[str, FieldSpec]) -> Messages:
@@ -139,6 +142,7 @@ class Messages:
         if new.shape != old.shape:
             new = np.array(np.broadcast_to(new, old.shape))
         self._arrays[name] = new
+        self._unpublished.add(name)
 
     def write(self, name: str, rows: np.ndarray, values: np.ndarray) -> None:
         """`self[name][rows] = values`, copying the field first if it is last tick's."""
@@ -148,19 +152,22 @@ class Messages:
             return
         if not array.flags.writeable:
             array = self._arrays[name] = np.array(array, dtype=float)
+            self._unpublished.add(name)
         array[rows] = values
 
     def publish(self) -> None:
         """Make these messages read-only: they are what the robots sent this tick."""
         if not self._published:
-            for array in self._arrays.values():
-                array.flags.writeable = False
+            for name in self._unpublished:
+                self._arrays[name].flags.writeable = False
             self._published = True
 
     def copy(self) -> Messages:
         """Next tick's messages, equal to these until written; publishes these."""
         self.publish()
-        return Messages(dict(self._arrays))
+        copy = Messages(dict(self._arrays))
+        copy._unpublished = set()  # every array is one of these published ones
+        return copy
 
 
 @dataclass
