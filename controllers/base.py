@@ -118,8 +118,6 @@ class Messages:
     def __init__(self, arrays: dict[str, np.ndarray]):
         self._arrays = arrays
         self._published = False
-        self._unpublished = set(arrays)
-        """Fields `publish` must still make read-only (the others are already)."""
 
     @classmethod
     def allocate(cls, n: int, specs: dict[str, FieldSpec]) -> Messages:
@@ -142,7 +140,6 @@ class Messages:
         if new.shape != old.shape:
             new = np.array(np.broadcast_to(new, old.shape))
         self._arrays[name] = new
-        self._unpublished.add(name)
 
     def write(self, name: str, rows: np.ndarray, values: np.ndarray) -> None:
         """`self[name][rows] = values`, copying the field first if it is last tick's."""
@@ -152,22 +149,19 @@ class Messages:
             return
         if not array.flags.writeable:
             array = self._arrays[name] = np.array(array, dtype=float)
-            self._unpublished.add(name)
         array[rows] = values
 
     def publish(self) -> None:
         """Make these messages read-only: they are what the robots sent this tick."""
         if not self._published:
-            for name in self._unpublished:
-                self._arrays[name].flags.writeable = False
+            for array in self._arrays.values():
+                array.flags.writeable = False
             self._published = True
 
     def copy(self) -> Messages:
         """Next tick's messages, equal to these until written; publishes these."""
         self.publish()
-        copy = Messages(dict(self._arrays))
-        copy._unpublished = set()  # every array is one of these published ones
-        return copy
+        return Messages(dict(self._arrays))
 
 
 @dataclass

@@ -14,7 +14,7 @@ import numpy as np
 def hand_point(pose: np.ndarray, distance: float) -> np.ndarray:
     """Hand points (N, 2) in m of poses (N, 3) (m, m, rad), L = `distance` m ahead."""
     theta = pose[:, 2]
-    return pose[:, :2] + distance * np.array((np.cos(theta), np.sin(theta))).T
+    return pose[:, :2] + distance * np.column_stack((np.cos(theta), np.sin(theta)))
 
 
 def unicycle_command(
