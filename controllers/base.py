@@ -17,6 +17,7 @@ Visibility is part of the contract, because it is the science of the testbed:
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -68,7 +69,7 @@ class VisibilityError(RuntimeError):
 def finite_rows(values: np.ndarray) -> np.ndarray:
     """Rows of `values` (one per robot, any trailing shape) whose every component is finite:
     a NaN row is a field the robot has not published yet."""
-    flat = values.reshape(len(values), int(np.prod(values.shape[1:])))  # also for no rows
+    flat = values.reshape(len(values), math.prod(values.shape[1:]))  # also for no rows
     return np.isfinite(flat).all(axis=1)
 
 
