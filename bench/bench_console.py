@@ -2,14 +2,16 @@
 experiment running and the two simulated aircraft polled.
 
     python bench/bench_console.py [--seconds 60] [--size 80x24] [--tab experiments|uav]
-                                  [--every 5] [--gcs PATH]
+                                  [--every 5] [--gcs PATH] [--hogs N] [--folder DIR]
 
 Starts `gcs` in a detached tmux session of the given size in a temporary folder, presses F5
 (start the loaded experiment) and the tab key, then samples the process's CPU time and RSS
 from /proc every `--every` seconds. Prints each sample, the mean CPU in % of one core, RSS at
 the start and end, and the machine's load average (the machine may be shared: compare runs
 made together, not with figures from another day). The experiment restarts when it ends so
-that a soak keeps one running.
+that a soak keeps one running. `--hogs N` runs N busy loops beside it (a loaded machine);
+at the end the lost-link events the station wrote (`events.log` under the logs folder, kept
+in `--folder` when given) are counted: on the embedded simulator every one is false.
 """
 
 from __future__ import annotations
@@ -63,13 +65,33 @@ def main() -> int:
     ap.add_argument("--tab", default="experiments", choices=sorted(TAB_KEYS))
     ap.add_argument("--every", type=float, default=5.0, help="seconds between samples")
     ap.add_argument("--gcs", default=str(Path(sys.executable).with_name("gcs")))
+    ap.add_argument("--hogs", type=int, default=0, help="busy loops to run beside it")
+    ap.add_argument("--folder", help="working folder to keep (default: a temporary one)")
     args = ap.parse_args()
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
+    try:
+        return soak(args)
+    finally:
+        for hog in hogs:
+            hog.kill()
+
+
+def lost_link_events(folder: Path) -> list[str]:
+    lines = []
+    for path in sorted(folder.rglob("events.log")):
+        lines += [line for line in path.read_text().splitlines() if "link lost" in line]
+    return lines
+
+
+def soak(args: argparse.Namespace) -> int:
     if shutil.which("tmux") is None:
         print("tmux is needed", file=sys.stderr)
         return 2
     width, height = args.size.split("x")
     session = f"bench-console-{os.getpid()}"
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = args.folder or scratch
+        Path(tmp).mkdir(parents=True, exist_ok=True)
         tmux("new-session", "-d", "-s", session, "-x", width, "-y", height, "-c", tmp, args.gcs)
         try:
             pane = int(tmux("display-message", "-p", "-t", session, "#{pane_pid}").strip())
@@ -104,6 +126,8 @@ def main() -> int:
             )
             print(screen(session))
         finally:
+            lost = lost_link_events(Path(tmp))
+            print(f"lost-link events in events.log: {len(lost)}", *lost[:10], sep="\n  ")
             subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
     return 0
 

@@ -1,5 +1,8 @@
 """Export a run's logs to .mat (one variable per file, column names kept) or .csv.
 
+A large run's `team.npy` becomes one (ticks, robots) matrix per column in the .mat file
+(`team_x`, ..., names in `team_columns`) and one `team.csv` (a row per tick and robot).
+
 Each output is written to a temporary file in the run folder and renamed over its target,
 so that a symlink planted at `RUN/robot1.csv` is replaced, never followed. Files that are not
 numeric logs (an event list), damaged lines and symlinked inputs are skipped and described
@@ -19,6 +22,7 @@ import numpy as np
 import scipy.io
 
 from gcs.logbook.reader import LogFormatError, read_log
+from gcs.logbook.team import TEAM_FILE, read_team
 
 MAT_NAME = 63
 """Longest variable name Matlab accepts."""
@@ -39,6 +43,21 @@ def _logs(folder: Path, notes: list[str]) -> Iterator[tuple[Path, dict[str, np.n
             yield path, read_log(path, notes)
         except (LogFormatError, ValueError) as exc:
             notes.append(f"skipped {exc}")
+
+
+def _team(folder: Path, notes: list[str]) -> dict[str, np.ndarray] | None:
+    """The columns of a large run's team file (each (ticks, robots)), or None."""
+    path = Path(folder) / TEAM_FILE
+    if not path.exists() and not path.is_symlink():
+        return None
+    if path.is_symlink() or not path.is_file():
+        notes.append(f"{path}: skipped, not a regular file (a symlink is never followed)")
+        return None
+    try:
+        return read_team(path)
+    except (OSError, ValueError, TypeError) as exc:
+        notes.append(f"{path}: skipped, not a readable team file ({exc})")
+        return None
 
 
 def _replace(target: Path, write: Callable[[IO], None], mode: str) -> None:
@@ -64,6 +83,11 @@ def export_mat(folder: Path, out: Path | None = None, notes: list[str] | None = 
         var = _variable(path.stem)
         variables[var] = np.column_stack([columns[c] for c in names]) if names else np.empty(0)
         variables[f"{var}_columns"] = np.array(names, dtype=object)
+    team = _team(folder, notes)
+    if team is not None:  # a (ticks, robots) matrix per column: team_x(k, i) is robot i's x
+        for name, values in team.items():
+            variables[_variable(f"team_{name}")] = values
+        variables["team_columns"] = np.array(list(team), dtype=object)
     _replace(out, lambda f: scipy.io.savemat(f, variables, do_compression=True), "wb")
     return out
 
@@ -85,5 +109,16 @@ def export_csv(
             writer.writerows(np.column_stack(list(columns.values())).tolist())
 
         _replace(target, write, "w")
+        written.append(target)
+    team = _team(folder, notes)
+    if team is not None:  # one row per robot and tick, tick by tick
+        target = out_dir / "team.csv"
+
+        def write_team(f) -> None:
+            writer = csv.writer(f)
+            writer.writerow(team)
+            writer.writerows(np.column_stack([v.reshape(-1) for v in team.values()]).tolist())
+
+        _replace(target, write_team, "w")
         written.append(target)
     return written
