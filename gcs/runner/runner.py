@@ -30,7 +30,7 @@ from gcs.logbook import TeamLogWriter, create_run_folder
 from gcs.logbook.runs import METADATA
 from gcs.logbook.team import TEAM_FILE, TeamFileWriter
 from gcs.logbook.writer import LogWriteError
-from gcs.runner.bus import Bus
+from gcs.runner.bus import Bus, connected_links
 from gcs.runner.links import Fleet, RobotLink, open_link
 from gcs.runner.team import Team
 from sim.placement import ROBOT_SPACING, team_placement
@@ -492,6 +492,12 @@ class Runner:
         self._code_pair[:, 1] = stage
         return self._code_pair
 
+    def _in_team(self, stage) -> np.ndarray:
+        """Robots linked to some other running robot in `stage` (hearing or heard): one
+        that left the team (dynamic membership) holds no slot, so it counts in no error."""
+        links = sp.csr_array(connected_links(stage.matrix, self._codes(stage)))
+        return (links.sum(axis=0) + links.sum(axis=1)) > 0
+
     def _codes(self, stage) -> np.ndarray:
         """The stage's leader array with robots that do not run set to 0 (kept per stage,
         read-only: the team and the bus recognise it from tick to tick)."""
@@ -530,11 +536,13 @@ class Runner:
         if out is not None and sample is not None:
             msg = out.next
             slots = true_slots(out.target, msg["vc"], sample.reference.vc)
-            active = np.flatnonzero(np.isfinite(slots).all(axis=1))
+            held = np.isfinite(slots).all(axis=1)
+            in_team = self._in_team(sample.stage)
+            active = np.flatnonzero(held & in_team if (held & in_team).any() else held)
             if active.size:
                 errors = np.linalg.norm(msg["hand"][active] - slots[active], axis=1)
                 form_err = float(np.max(errors))
-            est = msg["vc"][self.enabled]
+            est = msg["vc"][self.enabled & in_team] if in_team.any() else msg["vc"][self.enabled]
             est = est[np.isfinite(est).all(axis=1)]
             if est.size:
                 vc_err = float(np.max(np.linalg.norm(est[:, :2] - sample.reference.vc[:2], axis=1)))

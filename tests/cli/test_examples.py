@@ -11,6 +11,7 @@ from gcs.cli import main
 from gcs.experiment.edf import example_names, read_edf
 from gcs.logbook import read_log
 from gcs.runner.runner import true_slots
+from tests.cli.conftest import call
 
 TOLERANCE = 0.05  # m
 
@@ -88,3 +89,13 @@ def test_flags_override_the_files_settings(capsys, tmp_path):
     assert "warning" not in err  # the file's 14 m x 14 m arena holds it on the circle
     _, _, err = run(capsys, "run", *common, "--arena", "5x5")
     assert "past its 5 m x 5 m walls" in err
+
+
+def test_a_robot_that_left_the_team_counts_in_no_summary_error(tmp_path, capsys):
+    """dynamic_membership ends with robot 3 out of the team (fig. 3.8): the summary's
+    formation and estimate errors are those of the robots still in it."""
+    code, out, _ = call(capsys, "run", "dynamic_membership", "--logs", str(tmp_path))
+    assert code == 0
+    line = next(text for text in out.splitlines() if text.startswith("final formation error"))
+    errors = [float(word) for word in line.replace("m", " ").split() if word[0].isdigit()]
+    assert max(errors) < 0.05, line
