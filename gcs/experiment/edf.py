@@ -21,8 +21,10 @@ import stat
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
+import scipy.sparse as sp
 
 from gcs.experiment import topology
 from gcs.experiment.settings import SettingError, SimSettings, apply_line, format_lines
@@ -119,22 +121,136 @@ def _lines(text: str) -> Iterator[_Line]:
             yield _Line(number, tokens)
 
 
-def _number(token: str, src: str, line: int, what: str) -> float:
+class _Bad(ValueError):
+    """A token or value that breaks a rule (the message, without file and line)."""
+
+
+def _parse_number(token: str, what: str) -> float:
     try:
         value = float(token)
     except ValueError:
-        raise EdfError(src, line, f"expected {what}, found {token!r}") from None
+        raise _Bad(f"expected {what}, found {token!r}") from None
     if not math.isfinite(value):
-        raise EdfError(src, line, f"expected a finite number for {what}, found {token!r}")
+        raise _Bad(f"expected a finite number for {what}, found {token!r}")
     return value
 
 
-def _whole(token: str, src: str, line: int, what: str, lo: int, hi: int | None) -> int:
-    value = _number(token, src, line, what)
+def _parse_whole(token: str, what: str, lo: int, hi: int | None) -> int:
+    value = _parse_number(token, what)
     if value != int(value) or value < lo or (hi is not None and value > hi):
         bound = f"{lo}-{hi}" if hi is not None else f">= {lo}"
-        raise EdfError(src, line, f"expected {what} (a whole number {bound}), found {token!r}")
+        raise _Bad(f"expected {what} (a whole number {bound}), found {token!r}")
     return int(value)
+
+
+def _whole(token: str, src: str, line: int, what: str, lo: int, hi: int | None) -> int:
+    try:
+        return _parse_whole(token, what, lo, hi)
+    except _Bad as exc:
+        raise EdfError(src, line, str(exc)) from None
+
+
+class StageProblem(NamedTuple):
+    """A stage value that breaks a rule: `field` is 'cm', 'la', 'df' or 'co'; `row` is the
+    matrix row (0-based) of a 'cm' problem."""
+
+    field: str
+    message: str
+    row: int | None = None
+
+
+def stage_problems(
+    matrix, leader_tokens: list[str], df_tokens: list[str], co_tokens: list[str]
+) -> tuple[Stage | None, list[StageProblem]]:
+    """The rules of one stage's values, shared by the file reader and the console's editor:
+    (the stage, []) or (None, the first problem of each field, in file order)."""
+    problems: list[StageProblem] = []
+    n = matrix.shape[0]
+    bad = _matrix_problem(matrix)
+    if bad is not None:
+        problems.append(bad)
+    leaders: list[int] = []
+    if len(leader_tokens) != n:
+        problems.append(
+            StageProblem("la", f"expected {n} leader-array codes, found {len(leader_tokens)}")
+        )
+    else:
+        try:
+            leaders = [_parse_whole(t, "a leader code", 0, MAX_CODE) for t in leader_tokens]
+        except _Bad as exc:
+            problems.append(StageProblem("la", str(exc)))
+    df = co = None
+    try:
+        df = _df_values(df_tokens, set(leaders))
+    except _Bad as exc:
+        problems.append(StageProblem("df", str(exc)))
+    try:
+        co = _co_values(co_tokens)
+    except _Bad as exc:
+        problems.append(StageProblem("co", str(exc)))
+    if problems:
+        return None, problems
+    return Stage(matrix, np.array(leaders, dtype=int), df, co), []
+
+
+def _matrix_problem(matrix) -> StageProblem | None:
+    """Entries 0 or 1, none on the diagonal (a robot does not receive from itself)."""
+    if sp.issparse(matrix):
+        coo = sp.coo_array(matrix)
+        rows, cols, values = coo.row, coo.col, coo.data
+    else:
+        rows, cols = np.nonzero(np.asarray(matrix))
+        values = np.asarray(matrix)[rows, cols]
+    wrong = np.flatnonzero(values != 1)
+    if wrong.size:
+        k = wrong[np.argmin(rows[wrong])]
+        r, c, v = int(rows[k]), int(cols[k]), float(values[k])
+        return StageProblem(
+            "cm", f"row {r + 1}, column {c + 1}: expected a matrix entry 0 or 1, found {v:g}", r
+        )
+    diagonal = np.flatnonzero(rows == cols)
+    if diagonal.size:
+        r = int(rows[diagonal].min())
+        return StageProblem(
+            "cm",
+            f"expected 0 on the diagonal (a robot does not receive from itself), found 1 in "
+            f"row {r + 1}",
+            r,
+        )
+    return None
+
+
+def _df_values(tokens: list[str], codes: set[int]) -> tuple[float, float, int, float]:
+    if len(tokens) != 4:
+        raise _Bad(f"expected 4 values 'a b poe shift', found {len(tokens)}")
+    a, b, _, shift = (
+        _parse_number(t, f"DF {w}") for t, w in zip(tokens, ("a", "b", "poe", "shift"), strict=True)
+    )
+    poe = _parse_whole(tokens[2], "poe", 0, None)
+    if a < 0 or b < 0:
+        raise _Bad("expected a >= 0 and b >= 0 (tenths of a metre)")
+    if max(a, b, abs(shift)) > MAX_LENGTH:
+        raise _Bad(f"expected a, b and |shift| <= {MAX_LENGTH:g} tenths of a metre")
+    if poe == 0 and DF_CODES & codes:
+        raise _Bad("expected poe >= 1: a dynamic-formation code (12-14) runs in this stage")
+    return a, b, poe, shift
+
+
+def _co_values(tokens: list[str]) -> tuple[float, float, float, float, float, float]:
+    if len(tokens) != 6:
+        raise _Bad(
+            f"expected 6 values 'xinit yinit vxinit vyinit alphax alphay', found {len(tokens)}"
+        )
+    names = ("xinit", "yinit", "vxinit", "vyinit", "alphax", "alphay")
+    co = tuple(_parse_number(t, f"CO {w}") for t, w in zip(tokens, names, strict=True))
+    if max(abs(v) for v in co[:4]) > MAX_LENGTH:
+        raise _Bad(f"expected |xinit|, |yinit|, |vxinit|, |vyinit| <= {MAX_LENGTH:g}")
+    if max(abs(v) for v in co[4:]) > MAX_ALPHA:
+        raise _Bad(
+            f"expected |alphax|, |alphay| <= {MAX_ALPHA:g} 1/s^2 (an oscillation period of at "
+            f"least 0.63 s), found {max(co[4:], key=abs):g}"
+        )
+    return co  # type: ignore[return-value]
 
 
 def _is_header(line: _Line) -> bool:
@@ -239,7 +355,8 @@ def _stage_checked(number: int, found: dict, n: int, src: str, rules: dict) -> S
         if kind not in found:
             last = max(line for line, _ in found.values())
             raise EdfError(src, last, f"stage {number} has no {kind}{number} section")
-    head, rows = found["CM"]
+    cm_head, rows = found["CM"]
+    head = cm_head
     if "CM" in rules:
         matrix = topology.stage_matrix(rules["CM"], [(r.number, r.tokens) for r in rows], n)
     elif len(rows) != n or n == 0:
@@ -257,82 +374,32 @@ def _stage_checked(number: int, found: dict, n: int, src: str, rules: dict) -> S
         if rules["LA"] != ["rule"]:
             raise EdfError(src, head, f"expected 'LA{number} rule', found {rules['LA']!r}")
         code = lambda t: _whole(t, src, la.number, "a leader code", 0, MAX_CODE)  # noqa: E731
-        leaders = topology.leaders(la.tokens, n, la.number, code)
-    elif len(la.tokens) != n:
-        raise EdfError(src, la.number, f"expected {n} leader-array codes, found {len(la.tokens)}")
+        leader_tokens = [str(c) for c in topology.leaders(la.tokens, n, la.number, code)]
     else:
-        leaders = np.array(
-            [_whole(t, src, la.number, "a leader code", 0, MAX_CODE) for t in la.tokens]
-        )
-    return Stage(matrix, leaders, *_df_co(found, leaders, src))
+        leader_tokens = la.tokens
+    df_line, co_line = found["DF"][1][0], found["CO"][1][0]
+    stage, problems = stage_problems(matrix, leader_tokens, df_line.tokens, co_line.tokens)
+    if stage is None:
+        first = problems[0]
+        lines = {"la": la.number, "df": df_line.number, "co": co_line.number}
+        if first.field == "cm":
+            dense = "CM" not in rules and first.row is not None and first.row < len(rows)
+            line = rows[first.row].number if dense else cm_head
+        else:
+            line = lines[first.field]
+        raise EdfError(src, line, first.message)
+    return stage
 
 
 def _dense_matrix(rows: list[_Line], n: int, src: str) -> np.ndarray:
+    """The rows' entries as whole numbers (their 0/1 and diagonal rules: `stage_problems`)."""
     matrix = np.zeros((n, n), dtype=int)
     for r, row in enumerate(rows):
         if len(row.tokens) != n:
             raise EdfError(src, row.number, f"expected {n} matrix entries, found {len(row.tokens)}")
         for c, token in enumerate(row.tokens):
-            matrix[r, c] = _whole(token, src, row.number, "a matrix entry 0 or 1", 0, 1)
-        if matrix[r, r]:
-            raise EdfError(
-                src,
-                row.number,
-                f"expected 0 on the diagonal (a robot does not "
-                f"receive from itself), found 1 in row {r + 1}",
-            )
+            matrix[r, c] = _whole(token, src, row.number, "a matrix entry 0 or 1", 0, None)
     return matrix
-
-
-def _df_co(found: dict, leaders: np.ndarray, src: str) -> tuple:
-    df_line = found["DF"][1][0]
-    if len(df_line.tokens) != 4:
-        raise EdfError(
-            src, df_line.number, f"expected 4 values 'a b poe shift', found {len(df_line.tokens)}"
-        )
-    a, b, _, shift = (
-        _number(t, src, df_line.number, f"DF {w}")
-        for t, w in zip(df_line.tokens, ("a", "b", "poe", "shift"), strict=True)
-    )
-    poe = _whole(df_line.tokens[2], src, df_line.number, "poe", 0, None)
-    if a < 0 or b < 0:
-        raise EdfError(src, df_line.number, "expected a >= 0 and b >= 0 (tenths of a metre)")
-    if max(a, b, abs(shift)) > MAX_LENGTH:
-        raise EdfError(
-            src, df_line.number, f"expected a, b and |shift| <= {MAX_LENGTH:g} tenths of a metre"
-        )
-    if poe == 0 and DF_CODES & set(leaders.tolist()):
-        raise EdfError(
-            src,
-            df_line.number,
-            "expected poe >= 1: a dynamic-formation code (12-14) runs in this stage",
-        )
-    co_line = found["CO"][1][0]
-    if len(co_line.tokens) != 6:
-        raise EdfError(
-            src,
-            co_line.number,
-            "expected 6 values 'xinit yinit vxinit vyinit "
-            f"alphax alphay', found {len(co_line.tokens)}",
-        )
-    co = tuple(
-        _number(t, src, co_line.number, f"CO {w}")
-        for t, w in zip(
-            co_line.tokens, ("xinit", "yinit", "vxinit", "vyinit", "alphax", "alphay"), strict=True
-        )
-    )
-    if max(abs(v) for v in co[:4]) > MAX_LENGTH:
-        raise EdfError(
-            src, co_line.number, f"expected |xinit|, |yinit|, |vxinit|, |vyinit| <= {MAX_LENGTH:g}"
-        )
-    if max(abs(v) for v in co[4:]) > MAX_ALPHA:
-        raise EdfError(
-            src,
-            co_line.number,
-            f"expected |alphax|, |alphay| <= {MAX_ALPHA:g} 1/s^2 (an oscillation period of at "
-            f"least 0.63 s), found {max(co[4:], key=abs):g}",
-        )
-    return (a, b, poe, shift), co
 
 
 def read_edf(path: str | Path) -> Experiment:

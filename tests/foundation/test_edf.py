@@ -14,6 +14,7 @@ from gcs.experiment.edf import (
     format_edf,
     parse_edf,
     read_edf,
+    stage_problems,
     write_edf,
 )
 
@@ -223,3 +224,30 @@ def test_an_oscillator_gain_of_1e100_is_refused_before_a_run(tmp_path):
     assert out.returncode == 2 and "alphax" in out.stderr and f"{bad}:" in out.stderr
     out = gcs("run", str(bad), "--logs", str(tmp_path / "logs"))
     assert out.returncode == 2 and not (tmp_path / "logs").exists()
+
+
+@pytest.mark.parametrize(
+    ("la", "df", "co", "field"),
+    [
+        ("3 1 1 17 0", ["0", "0", "0", "0"], ["0"] * 6, "la"),
+        ("3 1 1 1 0", ["0", "0", "1.5", "0"], ["0"] * 6, "df"),
+        ("3 1 1 1 0", ["1e9", "0", "1", "0"], ["0"] * 6, "df"),
+        ("3 1 1 1 0", ["0", "0", "0", "0"], ["0", "0", "0", "0", "1e100", "0"], "co"),
+        ("3 1 1 1 0", ["0", "0", "0", "0"], ["0", "0", "0", "0", "nan", "0"], "co"),
+    ],
+)
+def test_the_editor_and_the_reader_share_one_set_of_stage_rules(la, df, co, field):
+    """What the reader refuses (with its line), the console's editor refuses (by field)."""
+    from gcs.tui.screens.editor import check_stage
+
+    matrix = read_edf(CH2).stage(1).matrix
+    stage, errors = check_stage(matrix, la, df, co)
+    assert stage is None and set(errors) == {field}
+    stage, problems = stage_problems(matrix, la.split(), df, co)
+    text = "\n".join(
+        ["CM1", *(" ".join(map(str, row)) for row in matrix), "LA1", la, "DF1", " ".join(df)]
+        + ["CO1", " ".join(co)]
+    )
+    with pytest.raises(EdfError) as err:
+        parse_edf(text, "x.edf")
+    assert err.value.message == problems[0].message == errors[field]

@@ -21,12 +21,12 @@ from controllers.ellipse import ellipse_slots
 from controllers.formation import circle_offsets
 from gcs.experiment.edf import (
     DF_CODES,
-    MAX_CODE,
     MAX_STAGES,
     EdfError,
     Experiment,
     Stage,
     read_edf,
+    stage_problems,
     write_edf,
 )
 from gcs.tui.model import Console, display_path
@@ -42,73 +42,12 @@ FORMATION_RADIUS = 1.0
 def check_stage(
     matrix: np.ndarray, la_text: str, df_texts: list[str], co_texts: list[str]
 ) -> tuple[Stage | None, dict[str, str]]:
-    """(the stage, {}) or (None, {field: message}) with fields 'cm', 'la', 'df', 'co'."""
-    errors: dict[str, str] = {}
-    n = len(matrix)
-    bad = [
-        (i, j, int(matrix[i, j])) for i in range(n) for j in range(n) if matrix[i, j] not in (0, 1)
-    ]
-    if bad:
-        i, j, v = bad[0]
-        errors["cm"] = f"row {i + 1}, column {j + 1}: expected a matrix entry 0 or 1, found {v}"
-    else:
-        diag = [i for i in range(n) if matrix[i, i]]
-        if diag:
-            errors["cm"] = (
-                f"row {diag[0] + 1}: expected 0 on the diagonal "
-                "(a robot does not receive from itself)"
-            )
-    tokens = la_text.split()
-    leaders: list[int] = []
-    if len(tokens) != n:
-        errors["la"] = f"expected {n} leader-array codes, found {len(tokens)}"
-    else:
-        for k, tok in enumerate(tokens):
-            try:
-                v = float(tok)
-            except ValueError:
-                v = math.nan
-            if not (v == v and v == int(v) and 0 <= v <= MAX_CODE):
-                errors["la"] = f"robot {k + 1}: expected a code 0-{MAX_CODE}, found {tok!r}"
-                break
-            leaders.append(int(v))
-    df: list[float] = []
-    for name, text in zip(DF_NAMES, df_texts, strict=True):
-        try:
-            v = float(text)
-            if not math.isfinite(v):
-                raise ValueError
-        except ValueError:
-            errors["df"] = f"{name}: expected a number, found {text!r}"
-            break
-        df.append(v)
-    if "df" not in errors:
-        a, b, poe, _ = df
-        if a < 0 or b < 0:
-            errors["df"] = "expected a >= 0 and b >= 0 (tenths of a metre)"
-        elif poe != int(poe) or poe < 0:
-            errors["df"] = f"poe: expected a whole number >= 0, found {df_texts[2]!r}"
-        elif poe == 0 and DF_CODES & set(leaders):
-            errors["df"] = "poe: expected >= 1, a dynamic-formation code (12-14) runs here"
-    co: list[float] = []
-    for name, text in zip(CO_NAMES, co_texts, strict=True):
-        try:
-            v = float(text)
-            if not math.isfinite(v):
-                raise ValueError
-        except ValueError:
-            errors["co"] = f"{name}: expected a number, found {text!r}"
-            break
-        co.append(v)
-    if errors:
-        return None, errors
-    stage = Stage(
-        matrix.astype(int).copy(),
-        np.array(leaders, dtype=int),
-        (df[0], df[1], int(df[2]), df[3]),
-        tuple(co),  # type: ignore[arg-type]
+    """(the stage, {}) or (None, {field: message}) with fields 'cm', 'la', 'df', 'co': the
+    rules of `gcs.experiment.edf.stage_problems`, the ones the file reader applies."""
+    stage, problems = stage_problems(
+        np.asarray(matrix).astype(int), la_text.split(), list(df_texts), list(co_texts)
     )
-    return stage, {}
+    return stage, {p.field: p.message for p in problems}
 
 
 def _num(v: float) -> str:
