@@ -49,12 +49,16 @@ MISSION_RETRIES = 5
 DEDUP_WINDOW = 64
 """Frames remembered to drop a radio's repeats (a sender's sequence number wraps at 256)."""
 POLLED = (
-    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
     mav.MAVLINK_MSG_ID_ATTITUDE,
     mav.MAVLINK_MSG_ID_VFR_HUD,
     mav.MAVLINK_MSG_ID_SYS_STATUS,
     mav.MAVLINK_MSG_ID_MISSION_CURRENT,
+    mav.MAVLINK_MSG_ID_HOME_POSITION,
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
 )
+"""Asked each poll period; the position fix last, so that the fix that ends a station's
+telemetry cycle comes after the rest of it (HOME_POSITION: a station that joins late learns
+the home, which an aircraft without one does not send)."""
 IDEMPOTENT = {
     # a repeat sets the same state again
     mav.MAV_CMD_DO_SET_MODE,

@@ -74,7 +74,7 @@ def write_waypoint_file(path: str | Path, wps, comment: str = "") -> None:
     Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
 
 
-def _station(args):
+def _station(args, run_name: str | None = None):
     from drivers.commbox.transport import TransportError
     from gcs.uav.station import UavStation
 
@@ -84,9 +84,9 @@ def _station(args):
             ack_timeout=args.timeout,
             retries=args.retries,
             logs_dir=args.logs,
-            run_name=f"uav{args.addr}",
+            run_name=run_name or f"uav{args.addr}",
         )
-    except (TransportError, ValueError) as exc:
+    except (TransportError, ConnectionError, ValueError) as exc:
         raise UsageError(str(exc)) from exc
 
 
@@ -179,7 +179,7 @@ def _telemetry(st, args) -> int:
         state = st.link_state(a)
         done = st.stop_telemetry_log(a)
         print(h)
-    answered = st.client.link_health(a).polls_answered > 0
+    answered = st.adapter.poll_health(a).polls_answered > 0
     if not answered:
         print("telemetry: NO REPLIES, " + done.message)
     elif lost or state == "lost":
@@ -248,8 +248,7 @@ def _follow(args) -> int:
         raise UsageError("--leader and --follower must be different aircraft")
     plan = read_waypoint_file(args.leader_plan) if args.leader_plan else None
     args.addr = args.follower
-    st = _station(args)
-    st.run_name = f"follow{args.leader}-{args.follower}"
+    st = _station(args, f"follow{args.leader}-{args.follower}")
     params = FollowerParams(behind=args.behind, right=args.right, above=args.above)
     code = 1
     fm: FollowerMode | None = None

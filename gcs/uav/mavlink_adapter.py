@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -31,6 +33,7 @@ from drivers.mavlink.client import (
     OpState,
 )
 from drivers.mavlink.mission import MissionItem, home_item
+from drivers.mavlink.tlog import TlogWriter
 from gcs.uav.adapter import FailsafeSettings, Listener, PollHealth
 
 PLANE = {
@@ -144,8 +147,12 @@ class MavlinkAdapter:
 
     family = "mavlink"
 
-    def __init__(self, client: MavlinkClient) -> None:
+    def __init__(self, client: MavlinkClient, world=None) -> None:
         self.client = client
+        self.world = world
+        """The in-process `mavlink+sim://` world, advanced by `service` in lock-step."""
+        self.tlog_base = 0
+        """Messages received before the `.tlog` was opened (`open_tlog`)."""
         self.listeners: list[Listener] = []
         self.poll_period = client.poll_period
         self.waypoints: dict[int, list[Waypoint]] = {}
@@ -162,7 +169,16 @@ class MavlinkAdapter:
         self.client.start()
 
     def service(self, now: float) -> None:
+        if self.world is not None:
+            self.world.advance(now)
         self.client.service(now)
+
+    def open_tlog(self, path: str | Path) -> Path:
+        """Write every message received from now on to the `.tlog` at `path`."""
+        with self.client.lock:
+            self.client.tlog = TlogWriter(path)
+            self.tlog_base = self.client.received
+        return Path(path)
 
     def close(self) -> None:
         self.client.close()
@@ -236,6 +252,8 @@ class MavlinkAdapter:
         status = 1
         if home is not None:
             status |= P.SS_GPS_HOME
+        if sys_ is not None and sys_.onboard_control_sensors_health & SENSORS["abs_pressure"]:
+            status |= P.SS_PRESSURE_INIT  # a barometer is healthy once calibrated on the ground
         if sys_ is not None and sys_.onboard_control_sensors_health & SENSORS["gps"]:
             status |= P.SS_GPS_LOCK | P.SS_GPS_COMM
         if v.custom_mode == 0:
@@ -295,8 +313,9 @@ class MavlinkAdapter:
         def report(ops: list[Op]) -> dict[str, bool]:
             s = ops[-1].result
             present = s.onboard_control_sensors_present
+            checks = {**SENSORS, "pre-arm checks": mav.MAV_SYS_STATUS_PREARM_CHECK}
             return {name: bool(s.onboard_control_sensors_health & flag)
-                    for name, flag in SENSORS.items() if present & flag}  # fmt: skip
+                    for name, flag in checks.items() if present & flag}  # fmt: skip
 
         return Chain("sensor check", [
             lambda: self.client.command(addr, mav.MAV_CMD_RUN_PREARM_CHECKS),
@@ -448,3 +467,36 @@ class MavlinkAdapter:
         ]
         self._rc_sent = -math.inf
         return Done("RC sticks")
+
+
+def open_mavlink(link: str, *, ack_timeout, retries, poll_period, seed, clock_t):
+    """Open a MAVLink link: (adapter, sim world or None, lock-step?, station clock).
+
+    ``mavlink+sim://`` is the in-process simulator (lock-step unless clock=wall: `clock_t` is
+    then the station's simulated time); ``mavlink+tcp/udp/serial://`` and ``mavlink:`` are
+    real links. `ack_timeout` is the command timeout (default 0.5 s) and `retries` the resends
+    of an idempotent command; missions keep the protocol's own timeouts. `seed` is unused (the
+    client's retries are not randomised). The client runs once the station starts it."""
+    from drivers.mavlink.transport import MavutilTransport
+
+    world = None
+    lockstep = False
+    if link.startswith("mavlink+sim:"):
+        from sim.mavlink.link import open_mavlink_sim
+
+        world, transport, spec = open_mavlink_sim(link)
+        lockstep = spec.clock == "sim"
+        clock = clock_t if lockstep else transport.now
+    else:
+        transport = MavutilTransport(link)
+        t0 = time.monotonic()
+        clock = lambda: time.monotonic() - t0  # noqa: E731
+    client = MavlinkClient(
+        transport,
+        clock,
+        command_timeout=0.5 if ack_timeout is None else ack_timeout,
+        command_retries=retries,
+        poll_period=poll_period,
+    )
+    adapter = MavlinkAdapter(client, world=world if lockstep else None)
+    return adapter, world, lockstep, clock

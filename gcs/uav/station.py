@@ -35,7 +35,13 @@ __all__ = [
 ]
 
 
+TLOG_NAME = "mavlink.tlog"
+"""A MAVLink session's .tlog (every message received), in the run folder it opens at once."""
+
+
 class UavStation(StationCore):
+    tlog_path: Path | None = None
+
     def __init__(
         self,
         link: str = "sim://",
@@ -59,6 +65,8 @@ class UavStation(StationCore):
         super().__init__(
             adapter, clock, lockstep=lockstep, link=link, logs_dir=logs_dir, run_name=run_name
         )
+        if hasattr(adapter, "open_tlog"):  # a MAVLink session's .tlog, in its run folder
+            self.tlog_path = adapter.open_tlog(self.ensure_run_folder() / TLOG_NAME)
         if poll:
             self.start_polling(list(poll))
 

@@ -737,6 +737,8 @@ class MavVehicle:
         for bit, flag in bits.items():
             if good >> int(bit) & 1:
                 health |= flag
+        if not self.ap.aircraft.pressure_zeroed:  # ArduPilot: "Baro: not healthy" until calibrated
+            health &= ~S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if not self.prearm_failures():
             health |= S.MAV_SYS_STATUS_PREARM_CHECK
         return present, present, health

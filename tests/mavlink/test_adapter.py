@@ -34,7 +34,7 @@ def test_preflight_takeoff_waypoints_and_landing():
     sensors = lock.run(ad.check_sensors(1))
     assert sensors.ok and sensors.reply == {
         "gyros": True, "accelerometers": True, "abs_pressure": True, "diff_pressure": True,
-        "gps": True, "attitude": True,
+        "gps": True, "attitude": True, "pre-arm checks": True,
     }  # fmt: skip
     fs = lock.run(ad.set_failsafes(1, FailsafeSettings(comm_timeout=12.0, low_battery=10.6)))
     assert fs.ok, fs.reason
@@ -105,7 +105,7 @@ def test_polled_telemetry_arrives_as_station_fields():
         assert std[-1]["system_status"] & P.SS_AIRBORNE
         assert abs(nav[-1]["lat"] - lat) * 111_320 < 30.0
         health = ad.poll_health(addr)
-        assert health.polls_answered == len(cycles) and health.consecutive_misses <= 1
+        assert health.polls_answered == len(cycles) and health.misses <= 1
 
 
 def test_follower_target_is_one_acknowledged_reposition():
