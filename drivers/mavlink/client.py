@@ -478,6 +478,8 @@ class MavlinkClient:
         self.poll_messages: tuple[int, ...] = POLLED
         self.listeners: list[Listener] = []
         self.service_hooks: list[Callable[[float], None]] = []
+        self.submit_hooks: list[Callable[[Op], None]] = []
+        """Called with each operation as it is queued (to follow how it ends)."""
         self.received = 0
         self.bad_frames = 0
         self.duplicates = 0
@@ -600,6 +602,8 @@ class MavlinkClient:
         with self.lock:
             op.t_submit = self.clock()
             self.queues[op.sysid].append(op)
+            for hook in self.submit_hooks:
+                hook(op)
         return op
 
     def command(

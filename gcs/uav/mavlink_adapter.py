@@ -157,12 +157,16 @@ class MavlinkAdapter:
         self.poll_period = client.poll_period
         self.waypoints: dict[int, list[Waypoint]] = {}
         self.landing: dict[int, Waypoint] = {}
+        self.goto: dict[int, Waypoint] = {}
+        """The follower target last acknowledged per aircraft; while it stands, the station's
+        NAV is ArduPlane's GUIDED (flying to it), as the Kestrel's NAV flies its go-to."""
         self.rc_dest = 1
         self.rc_pwm: list[int] | None = None
         self._rc_sent = -math.inf
         self._answered: dict[int, int] = {}
         client.listeners.append(self._on_message)
         client.service_hooks.append(self._tick)
+        client.submit_hooks.append(self._follow_op)
 
     # --- running -------------------------------------------------------------------------
     def start(self) -> None:
@@ -200,6 +204,18 @@ class MavlinkAdapter:
     def _emit(self, kind: str, addr: int, obj: object, t: float) -> None:
         for listener in self.listeners:
             listener(kind, addr, obj, t)
+
+    def _follow_op(self, op: Op) -> None:
+        """Each operation's end as the CommBox client reports it: "acked", "refused" (the
+        autopilot answered no) or "failed" (no answer, cancelled)."""
+
+        def ended(done: Op) -> None:
+            kind = "acked" if done.ok else "failed"
+            if not done.ok and done.reason.startswith("MAV_RESULT_"):
+                kind = "refused"
+            self._emit(kind, done.sysid, done, done.t_done)
+
+        op.callbacks.append(ended)
 
     def _tick(self, now: float) -> None:
         if self.rc_pwm is not None and now - self._rc_sent >= RC_RESEND:
@@ -274,7 +290,7 @@ class MavlinkAdapter:
             battery=sys_.voltage_battery / 1000 if sys_ else nan,
             current=sys_.current_battery / 100 if sys_ else nan,
             system_status=status,
-            mode=int(FROM_PLANE.get(v.custom_mode, Mode.MANUAL)),
+            mode=int(self._station_mode(addr, v.custom_mode)),
             failsafe_status=0,
         )
         nav = {name: nan for name, *_ in P.NAV_LAYOUT}
@@ -293,7 +309,15 @@ class MavlinkAdapter:
         if cur is not None and 1 <= cur.seq <= len(wps) and v.custom_mode == PLANE[Mode.NAV]:
             target = wps[cur.seq - 1]  # the list starts at mission item 1
             nav.update(desired_lat=target.lat, desired_lon=target.lon)
+        goto = self.goto.get(addr)
+        if goto is not None and v.custom_mode == PLANE[Mode.FOLLOW]:
+            nav.update(desired_lat=goto.lat, desired_lon=goto.lon)
         return std, nav
+
+    def _station_mode(self, addr: int, custom_mode: int) -> Mode:
+        if custom_mode == PLANE[Mode.FOLLOW] and addr in self.goto:
+            return Mode.NAV
+        return FROM_PLANE.get(custom_mode, Mode.MANUAL)
 
     def set_broadcast(self, addr: int, on: bool) -> Chain:
         interval = BROADCAST_INTERVAL_US if on else -1
@@ -374,10 +398,26 @@ class MavlinkAdapter:
             return Done(
                 f"mode {mode}", False, f"refused: mode {Mode(mode).name} has no MAVLink form"
             )
+        if mode == Mode.NAV and addr in self.goto:  # already GUIDED by the reposition
+            return self._mode_op(addr, PLANE[Mode.FOLLOW])
+        self.goto.pop(addr, None)
         v = c.vehicles.get(addr)
         if mode == Mode.TAKEOFF and not (v and v.armed):
-            return Chain("take-off", [lambda: c.arm(addr), lambda: c.set_mode(addr, 13)])
-        return c.set_mode(addr, PLANE[mode])
+            return Chain("take-off", [lambda: c.arm(addr), lambda: self._mode_op(addr, 13)])
+        return self._mode_op(addr, PLANE[mode])
+
+    def _mode_op(self, addr: int, custom_mode: int) -> Op:
+        """DO_SET_MODE; once accepted the mode is in effect (ArduPilot switches before it
+        answers), so the station shows it without waiting up to 1 s for the next HEARTBEAT."""
+        op = self.client.set_mode(addr, custom_mode)
+
+        def switched(done: Op) -> None:
+            v = self.client.vehicles.get(addr)
+            if done.ok and v is not None:
+                v.custom_mode = custom_mode
+
+        op.callbacks.append(switched)
+        return op
 
     def send_waypoint(self, addr: int, wp: Waypoint) -> Op | Chain:
         c = self.client
@@ -395,6 +435,14 @@ class MavlinkAdapter:
                            wp.lat, wp.lon, wp.alt,
                            frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # fmt: skip
             op.desc = "go-to waypoint"
+
+            def remember(done: Op) -> None:
+                v = c.vehicles.get(addr)
+                if done.ok and v is not None:
+                    self.goto[addr] = wp
+                    v.custom_mode = PLANE[Mode.FOLLOW]  # CHANGE_MODE: GUIDED once accepted
+
+            op.callbacks.append(remember)
             return op
         return Done("waypoint", False, f"refused: waypoint slot {wp.slot} is sent as a list")
 
