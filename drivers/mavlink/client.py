@@ -591,10 +591,12 @@ class MavlinkClient:
 
     def _request(self, v: Vehicle, msg_ids) -> None:
         for msg_id in msg_ids:
-            self.send(self.mav.command_long_encode(
-                v.sysid, AUTOPILOT_COMPONENT, mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id,
-                0, 0, 0, 0, 0, 0,
-            ))  # fmt: skip
+            if msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:  # its own command: an aircraft
+                # without home refuses it, and that ACK must not end a pending REQUEST_MESSAGE
+                cmd = (mav.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+            else:
+                cmd = (mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id, 0, 0, 0, 0, 0, 0)
+            self.send(self.mav.command_long_encode(v.sysid, AUTOPILOT_COMPONENT, *cmd))
             v.polls_sent += 1
 
     # --- operations ----------------------------------------------------------------------

@@ -309,7 +309,7 @@ class Console:
         return out
 
     def polled(self) -> list[int]:
-        return list(self.uav.client.poll_addrs) if self.uav is not None else []
+        return list(self.uav.adapter.poll_addrs) if self.uav is not None else []
 
     def airborne(self) -> list[int]:
         """Aircraft flying now (quitting leaves them without this station)."""

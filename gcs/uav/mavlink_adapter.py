@@ -84,8 +84,11 @@ class Chain:
     """Sends one after the other, each once the previous is acknowledged; a Pending."""
 
     def __init__(self, desc: str, steps: Sequence[Callable[[], Op]],
-                 result: Callable[[list[Op]], Any] | None = None) -> None:  # fmt: skip
+                 result: Callable[[list[Op]], Any] | None = None,
+                 undo: Callable[[], Op] | None = None) -> None:  # fmt: skip
+        """`undo`: sent when a step after the first fails (take-off: disarm again)."""
         self.desc = desc
+        self._undo = undo
         self.reason = ""
         self.reply: Any = None
         self.ops: list[Op] = []
@@ -99,7 +102,14 @@ class Chain:
         if self.done:  # cancelled
             return
         if previous is not None and not previous.ok:
-            self._finish(False, f"{previous.desc}: {previous.reason}")
+            reason = f"{previous.desc}: {previous.reason}"
+            if self._undo is not None and len(self.ops) > 1:  # fails once the undo has ended
+                undo, self._undo = self._undo, None
+                op = undo()
+                if not op.done:
+                    op.callbacks.append(lambda _: self._finish(False, reason))
+                    return
+            self._finish(False, reason)
             return
         if len(self.ops) == len(self._steps):
             self.reply = self._result(self.ops) if self._result else None
@@ -403,7 +413,11 @@ class MavlinkAdapter:
         self.goto.pop(addr, None)
         v = c.vehicles.get(addr)
         if mode == Mode.TAKEOFF and not (v and v.armed):
-            return Chain("take-off", [lambda: c.arm(addr), lambda: self._mode_op(addr, 13)])
+            return Chain(
+                "take-off",
+                [lambda: c.arm(addr), lambda: self._mode_op(addr, 13)],
+                undo=lambda: c.arm(addr, False),
+            )  # a refused take-off stays disarmed
         return self._mode_op(addr, PLANE[mode])
 
     def _mode_op(self, addr: int, custom_mode: int) -> Op:

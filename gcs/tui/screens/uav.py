@@ -109,7 +109,7 @@ def failsafe_text(bits: int) -> str:
 
 def link_text(uav, addr: int) -> str:
     state = uav.link_state(addr)
-    age = uav.client.link_health(addr).age(uav.now())
+    age = uav.now() - uav.adapter.poll_health(addr).last_telemetry  # nan before any
     return {"ok": "ok", "lost": "LOST"}.get(state, "no data") + (
         f" {age:.1f} s" if math.isfinite(age) else ""
     )

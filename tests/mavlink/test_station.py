@@ -1,0 +1,159 @@
+"""`gcs uav` and the UAV station over MAVLink: every operation against a `gcs sim
+--mavlink-port` subprocess on a real TCP socket, the follower and a lossy radio on lock-step
+`mavlink+sim://`, the session's .tlog read back by pymavlink's mavlogdump.py."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from drivers.commbox.packets import Mode
+from gcs.cli import main
+from gcs.commands.uav import read_waypoint_file
+from gcs.uav.station import TLOG_NAME, UavStation
+
+PLAN = (
+    "% alt airspeed lat lon radius\n"
+    "60 13 40.2350 -111.6585 30\n70 14 40.2350 -111.6560 30\n65 13.5 40.2338 -111.6560 25\n"
+)
+
+
+def gcs_uav(capsys, link: str, *argv: str, logs: Path) -> tuple[int, str]:
+    code = main(["uav", "--link", link, "--logs", str(logs), *argv])
+    return code, capsys.readouterr().out
+
+
+def test_every_operation_over_tcp_against_gcs_sim(gcs_sim, capsys, tmp_path):
+    link = gcs_sim("--time-scale", "10")  # the take-off run takes a second, not ten
+    plan, down = tmp_path / "plan.txt", tmp_path / "down.txt"
+    plan.write_text(PLAN)
+    steps = [  # (argv, exit status, what the output says); refusals as over the CommBox
+        (("takeoff",), 1, "take-off without GPS home"),
+        (("zero-pressure",), 0, "pressures zeroed"),
+        (("check-sensors",), 0, "all sensors good"),
+        (("failsafe",), 0, "failsafes set"),
+        (("home",), 0, "GPS home set"),
+        (("status",), 0, "pressure zeroed, home set"),
+        (("takeoff", "--alt", "70"), 0, "taking off to 70 m"),
+        (("status",), 0, "airborne"),  # (repeated until it is)
+        (("nav",), 1, "navigation without waypoints"),
+        (("upload", str(plan)), 0, "3 waypoints uploaded"),
+        (("download", str(down)), 0, "3 waypoints downloaded"),
+        (("loiter",), 0, "mode loiter"),
+        (("nav",), 0, "mode nav"),
+        (("rc",), 0, "RC transmitter now controls aircraft 2"),
+        (("manual",), 0, "mode manual"),
+        (("telemetry", "--seconds", "1.5"), 0, "telemetry: "),
+        (("land",), 0, "landing"),
+    ]
+    for argv, status, said in steps:
+        for _ in range(20 if argv == ("status",) and said == "airborne" else 1):
+            code, out = gcs_uav(capsys, link, "--addr", "2", *argv, logs=tmp_path / "logs")
+            if said in out:
+                break
+        assert (code, said in out) == (status, True), (argv, out)
+    got = [(w.lat, w.lon, w.alt) for w in read_waypoint_file(down)]
+    assert got == [(w.lat, w.lon, w.alt) for w in read_waypoint_file(plan)]
+    code, out = gcs_uav(capsys, link, "--addr", "1", "status", logs=tmp_path / "logs")
+    assert code == 0 and "PRESSURE NOT ZEROED, no GPS home" in out  # aircraft 1 untouched
+    assert "mode manual, on the ground" in out
+
+
+def test_a_dead_port_is_one_line_exit_2(capsys, tmp_path):
+    code = main(["uav", "--link", "mavlink+tcp://127.0.0.1:1", "--logs", str(tmp_path), "home"])
+    assert code == 2 and "mavlink+tcp://127.0.0.1:1" in capsys.readouterr().err
+
+
+def test_refusals_are_the_commbox_ones(capsys, tmp_path):
+    """The same refusing sequence over sim:// and mavlink+sim://: the same exit statuses."""
+    ops = [("takeoff",), ("check-sensors",), ("land",), ("nav",), ("zero-pressure",), ("home",),
+           ("nav",)]  # fmt: skip
+    statuses = {}
+    for family, link in (("commbox", "sim://"), ("mavlink", "mavlink+sim://")):
+        statuses[family] = [gcs_uav(capsys, link, *op, logs=tmp_path)[0] for op in ops]
+    assert statuses["mavlink"] == statuses["commbox"] == [1, 1, 1, 1, 0, 0, 1]
+
+
+def follow(capsys, link: str, tmp_path: Path) -> tuple[float, float, int]:
+    argv = ("follow", "--leader", "1", "--follower", "2", "--duration", "60")
+    code, out = gcs_uav(capsys, link, *argv, logs=tmp_path)
+    assert code == 0, out
+    rms = float(re.search(r"station-keeping error: RMS ([\d.]+) m", out).group(1))
+    sep = float(re.search(r"minimum separation: ([\d.]+) m", out).group(1))
+    acked, sent = map(int, re.search(r"waypoints acknowledged: (\d+) of (\d+)", out).groups())
+    return rms, sep, sent - acked
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_follower_keeps_station_over_mavlink_as_over_the_commbox(capsys, tmp_path, seed):
+    state = f"aircraft=2&state=airborne&seed={seed}"
+    rms_mav, sep_mav, unacked = follow(capsys, f"mavlink+sim://?{state}", tmp_path)
+    rms_cb, sep_cb, _ = follow(capsys, f"sim://?{state}", tmp_path)
+    print(f"seed {seed}: RMS {rms_mav} m / {rms_cb} m, min separation {sep_mav} / {sep_cb} m")
+    assert unacked <= 1  # the last one may be in flight when the run ends
+    assert rms_mav < 1.5 * rms_cb + 5.0 and sep_mav > 5.0
+
+
+@pytest.mark.parametrize("seed", [3, 7, 11])
+def test_station_operations_delivered_once_over_a_lossy_radio(tmp_path, seed):
+    link = f"mavlink+sim://?aircraft=2&loss=0.3&duplicate=0.05&corrupt=0.01&seed={seed}"
+    st = UavStation(link, logs_dir=tmp_path, poll=[1, 2])
+    try:
+        wps = read_waypoint_file_text(tmp_path)
+        results = [
+            st.zero_pressure(2),
+            st.set_failsafes(2, comm_timeout=12.0),
+            st.set_home(2),
+            st.takeoff(2, 60.0),
+            st.upload_waypoints(2, wps),
+            st.set_mode(2, Mode.LOITER),
+        ]
+        assert [r.message for r in results if not r.ok] == []  # 0 lost: every one acked
+        v2, v1 = st.world.vehicles[2], st.world.vehicles[1]
+        once = [mav.MAV_CMD_PREFLIGHT_CALIBRATION, mav.MAV_CMD_DO_SET_HOME,
+                mav.MAV_CMD_COMPONENT_ARM_DISARM]  # fmt: skip
+        executed = [e.command for e in v2.executed]
+        assert [executed.count(c) for c in once] == [1, 1, 1]  # 0 duplicated
+        assert v2.params["FS_LONG_TIMEOUT"] == 12.0 and v2.armed and v2.custom_mode == 12
+        assert [(round(i.x / 1e7, 6), round(i.y / 1e7, 6)) for i in v2.mission[1:4]] == [
+            (w.lat, w.lon) for w in wps
+        ]
+        reads = (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_GET_HOME_POSITION)  # its polls
+        misaddressed = [e for e in v1.executed if e.command not in reads]
+        assert misaddressed == [] and not v1.armed and not v1.ap.home_set
+        faults = st.world.up_faults.counts, st.world.down_faults.counts
+        assert all(sum(c[k] for c in faults) > 0 for k in ("lost", "duplicated", "corrupted"))
+    finally:
+        st.close()
+
+
+def read_waypoint_file_text(folder: Path):
+    path = folder / "plan.txt"
+    path.write_text(PLAN)
+    return read_waypoint_file(path)
+
+
+def test_session_tlog_loads_in_mavlogdump(gcs_sim, tmp_path):
+    st = UavStation(gcs_sim(), logs_dir=tmp_path, poll=[1, 2])
+    try:
+        assert st.zero_pressure(1).ok
+        st.run_for(1.5)
+    finally:
+        st.close()
+    received = st.adapter.client.received - st.adapter.tlog_base
+    assert st.tlog_path == st.run_folder / TLOG_NAME
+    dump = Path(sys.executable).with_name("mavlogdump.py")
+    out = subprocess.run(
+        [sys.executable, str(dump), str(st.tlog_path)],
+        capture_output=True, text=True, check=True, timeout=60,
+    ).stdout.splitlines()  # fmt: skip
+    assert received > 20 and len(out) == received
+    assert out[0].startswith(time.strftime("%Y-"))  # our receive times, read back
+    types = {line.split(": ", 1)[1].split()[0] for line in out}
+    assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "COMMAND_ACK", "SYS_STATUS"} <= types
