@@ -64,7 +64,8 @@ def test_no_command_lost_duplicated_or_misaddressed(seed):
     for sysid, ops in sent.items():
         vehicle = lock.world.vehicles[sysid]
         assert [op.reason for op, _, _ in ops if not op.ok] == []  # 0 lost: all acknowledged
-        commands = [e for e in vehicle.executed if e.command != mav.MAV_CMD_REQUEST_MESSAGE]
+        polls = (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_GET_HOME_POSITION)
+        commands = [e for e in vehicle.executed if e.command not in polls]
         executed = [(e.command, e.src) for e in commands]
         expected = [(cmd, 255) for _, cmd, _ in ops if cmd is not None]
         assert executed == expected  # each exactly once, in order, and only its own
@@ -139,7 +140,7 @@ def test_polling_asks_each_aircraft_at_two_hertz():
         pos = lock.client.latest(sysid, "GLOBAL_POSITION_INT")
         lat, lon, h = lock.world.position(sysid)
         assert abs(pos.relative_alt / 1000 - h) < 3.0  # fresh: within 0.5 s of flight
-    requests = [e for e in lock.world.vehicles[1].executed if e.command == 512]
+    requests = [e for e in lock.world.vehicles[1].executed if e.command in (512, 410)]
     assert len(requests) == 20 * len(lock.client.poll_messages)
 
 
