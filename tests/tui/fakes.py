@@ -122,6 +122,12 @@ class FixedClient:
     def link_health(self, addr: int) -> LinkHealth:
         return LinkHealth(addr, last_telemetry=99.7 if addr == 1 else 99.5)
 
+    def poll_health(self, addr: int):
+        """The adapter's view (`gcs.uav.adapter.PollHealth`) of the same link."""
+        from gcs.uav.adapter import PollHealth
+
+        return PollHealth(self.link_health(addr).last_telemetry, 10, 10, 0)
+
 
 class FixedStore:
     def __init__(self, tel: dict[int, Telemetry]):
@@ -169,7 +175,7 @@ class FixedUav:
     follower = None
 
     def __init__(self) -> None:
-        self.client = FixedClient()
+        self.client = self.adapter = FixedClient()
         self.store = FixedStore({1: telemetry(1), 2: telemetry(2)})
         self._lock = threading.RLock()
         self.events: list = []
