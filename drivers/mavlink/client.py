@@ -49,12 +49,16 @@ MISSION_RETRIES = 5
 DEDUP_WINDOW = 64
 """Frames remembered to drop a radio's repeats (a sender's sequence number wraps at 256)."""
 POLLED = (
-    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
     mav.MAVLINK_MSG_ID_ATTITUDE,
     mav.MAVLINK_MSG_ID_VFR_HUD,
     mav.MAVLINK_MSG_ID_SYS_STATUS,
     mav.MAVLINK_MSG_ID_MISSION_CURRENT,
+    mav.MAVLINK_MSG_ID_HOME_POSITION,
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
 )
+"""Asked each poll period; the position fix last, so that the fix that ends a station's
+telemetry cycle comes after the rest of it (HOME_POSITION: a station that joins late learns
+the home, which an aircraft without one does not send)."""
 IDEMPOTENT = {
     # a repeat sets the same state again
     mav.MAV_CMD_DO_SET_MODE,
@@ -474,6 +478,8 @@ class MavlinkClient:
         self.poll_messages: tuple[int, ...] = POLLED
         self.listeners: list[Listener] = []
         self.service_hooks: list[Callable[[float], None]] = []
+        self.submit_hooks: list[Callable[[Op], None]] = []
+        """Called with each operation as it is queued (to follow how it ends)."""
         self.received = 0
         self.bad_frames = 0
         self.duplicates = 0
@@ -585,10 +591,12 @@ class MavlinkClient:
 
     def _request(self, v: Vehicle, msg_ids) -> None:
         for msg_id in msg_ids:
-            self.send(self.mav.command_long_encode(
-                v.sysid, AUTOPILOT_COMPONENT, mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id,
-                0, 0, 0, 0, 0, 0,
-            ))  # fmt: skip
+            if msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:  # its own command: an aircraft
+                # without home refuses it, and that ACK must not end a pending REQUEST_MESSAGE
+                cmd = (mav.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+            else:
+                cmd = (mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id, 0, 0, 0, 0, 0, 0)
+            self.send(self.mav.command_long_encode(v.sysid, AUTOPILOT_COMPONENT, *cmd))
             v.polls_sent += 1
 
     # --- operations ----------------------------------------------------------------------
@@ -596,6 +604,8 @@ class MavlinkClient:
         with self.lock:
             op.t_submit = self.clock()
             self.queues[op.sysid].append(op)
+            for hook in self.submit_hooks:
+                hook(op)
         return op
 
     def command(

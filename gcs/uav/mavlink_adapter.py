@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -31,6 +33,7 @@ from drivers.mavlink.client import (
     OpState,
 )
 from drivers.mavlink.mission import MissionItem, home_item
+from drivers.mavlink.tlog import TlogWriter
 from gcs.uav.adapter import FailsafeSettings, Listener, PollHealth
 
 PLANE = {
@@ -81,8 +84,11 @@ class Chain:
     """Sends one after the other, each once the previous is acknowledged; a Pending."""
 
     def __init__(self, desc: str, steps: Sequence[Callable[[], Op]],
-                 result: Callable[[list[Op]], Any] | None = None) -> None:  # fmt: skip
+                 result: Callable[[list[Op]], Any] | None = None,
+                 undo: Callable[[], Op] | None = None) -> None:  # fmt: skip
+        """`undo`: sent when a step after the first fails (take-off: disarm again)."""
         self.desc = desc
+        self._undo = undo
         self.reason = ""
         self.reply: Any = None
         self.ops: list[Op] = []
@@ -96,7 +102,14 @@ class Chain:
         if self.done:  # cancelled
             return
         if previous is not None and not previous.ok:
-            self._finish(False, f"{previous.desc}: {previous.reason}")
+            reason = f"{previous.desc}: {previous.reason}"
+            if self._undo is not None and len(self.ops) > 1:  # fails once the undo has ended
+                undo, self._undo = self._undo, None
+                op = undo()
+                if not op.done:
+                    op.callbacks.append(lambda _: self._finish(False, reason))
+                    return
+            self._finish(False, reason)
             return
         if len(self.ops) == len(self._steps):
             self.reply = self._result(self.ops) if self._result else None
@@ -144,25 +157,42 @@ class MavlinkAdapter:
 
     family = "mavlink"
 
-    def __init__(self, client: MavlinkClient) -> None:
+    def __init__(self, client: MavlinkClient, world=None) -> None:
         self.client = client
+        self.world = world
+        """The in-process `mavlink+sim://` world, advanced by `service` in lock-step."""
+        self.tlog_base = 0
+        """Messages received before the `.tlog` was opened (`open_tlog`)."""
         self.listeners: list[Listener] = []
         self.poll_period = client.poll_period
         self.waypoints: dict[int, list[Waypoint]] = {}
         self.landing: dict[int, Waypoint] = {}
+        self.goto: dict[int, Waypoint] = {}
+        """The follower target last acknowledged per aircraft; while it stands, the station's
+        NAV is ArduPlane's GUIDED (flying to it), as the Kestrel's NAV flies its go-to."""
         self.rc_dest = 1
         self.rc_pwm: list[int] | None = None
         self._rc_sent = -math.inf
         self._answered: dict[int, int] = {}
         client.listeners.append(self._on_message)
         client.service_hooks.append(self._tick)
+        client.submit_hooks.append(self._follow_op)
 
     # --- running -------------------------------------------------------------------------
     def start(self) -> None:
         self.client.start()
 
     def service(self, now: float) -> None:
+        if self.world is not None:
+            self.world.advance(now)
         self.client.service(now)
+
+    def open_tlog(self, path: str | Path) -> Path:
+        """Write every message received from now on to the `.tlog` at `path`."""
+        with self.client.lock:
+            self.client.tlog = TlogWriter(path)
+            self.tlog_base = self.client.received
+        return Path(path)
 
     def close(self) -> None:
         self.client.close()
@@ -184,6 +214,18 @@ class MavlinkAdapter:
     def _emit(self, kind: str, addr: int, obj: object, t: float) -> None:
         for listener in self.listeners:
             listener(kind, addr, obj, t)
+
+    def _follow_op(self, op: Op) -> None:
+        """Each operation's end as the CommBox client reports it: "acked", "refused" (the
+        autopilot answered no) or "failed" (no answer, cancelled)."""
+
+        def ended(done: Op) -> None:
+            kind = "acked" if done.ok else "failed"
+            if not done.ok and done.reason.startswith("MAV_RESULT_"):
+                kind = "refused"
+            self._emit(kind, done.sysid, done, done.t_done)
+
+        op.callbacks.append(ended)
 
     def _tick(self, now: float) -> None:
         if self.rc_pwm is not None and now - self._rc_sent >= RC_RESEND:
@@ -236,6 +278,8 @@ class MavlinkAdapter:
         status = 1
         if home is not None:
             status |= P.SS_GPS_HOME
+        if sys_ is not None and sys_.onboard_control_sensors_health & SENSORS["abs_pressure"]:
+            status |= P.SS_PRESSURE_INIT  # a barometer is healthy once calibrated on the ground
         if sys_ is not None and sys_.onboard_control_sensors_health & SENSORS["gps"]:
             status |= P.SS_GPS_LOCK | P.SS_GPS_COMM
         if v.custom_mode == 0:
@@ -256,7 +300,7 @@ class MavlinkAdapter:
             battery=sys_.voltage_battery / 1000 if sys_ else nan,
             current=sys_.current_battery / 100 if sys_ else nan,
             system_status=status,
-            mode=int(FROM_PLANE.get(v.custom_mode, Mode.MANUAL)),
+            mode=int(self._station_mode(addr, v.custom_mode)),
             failsafe_status=0,
         )
         nav = {name: nan for name, *_ in P.NAV_LAYOUT}
@@ -275,7 +319,15 @@ class MavlinkAdapter:
         if cur is not None and 1 <= cur.seq <= len(wps) and v.custom_mode == PLANE[Mode.NAV]:
             target = wps[cur.seq - 1]  # the list starts at mission item 1
             nav.update(desired_lat=target.lat, desired_lon=target.lon)
+        goto = self.goto.get(addr)
+        if goto is not None and v.custom_mode == PLANE[Mode.FOLLOW]:
+            nav.update(desired_lat=goto.lat, desired_lon=goto.lon)
         return std, nav
+
+    def _station_mode(self, addr: int, custom_mode: int) -> Mode:
+        if custom_mode == PLANE[Mode.FOLLOW] and addr in self.goto:
+            return Mode.NAV
+        return FROM_PLANE.get(custom_mode, Mode.MANUAL)
 
     def set_broadcast(self, addr: int, on: bool) -> Chain:
         interval = BROADCAST_INTERVAL_US if on else -1
@@ -295,8 +347,9 @@ class MavlinkAdapter:
         def report(ops: list[Op]) -> dict[str, bool]:
             s = ops[-1].result
             present = s.onboard_control_sensors_present
+            checks = {**SENSORS, "pre-arm checks": mav.MAV_SYS_STATUS_PREARM_CHECK}
             return {name: bool(s.onboard_control_sensors_health & flag)
-                    for name, flag in SENSORS.items() if present & flag}  # fmt: skip
+                    for name, flag in checks.items() if present & flag}  # fmt: skip
 
         return Chain("sensor check", [
             lambda: self.client.command(addr, mav.MAV_CMD_RUN_PREARM_CHECKS),
@@ -355,10 +408,30 @@ class MavlinkAdapter:
             return Done(
                 f"mode {mode}", False, f"refused: mode {Mode(mode).name} has no MAVLink form"
             )
+        if mode == Mode.NAV and addr in self.goto:  # already GUIDED by the reposition
+            return self._mode_op(addr, PLANE[Mode.FOLLOW])
+        self.goto.pop(addr, None)
         v = c.vehicles.get(addr)
         if mode == Mode.TAKEOFF and not (v and v.armed):
-            return Chain("take-off", [lambda: c.arm(addr), lambda: c.set_mode(addr, 13)])
-        return c.set_mode(addr, PLANE[mode])
+            return Chain(
+                "take-off",
+                [lambda: c.arm(addr), lambda: self._mode_op(addr, 13)],
+                undo=lambda: c.arm(addr, False),
+            )  # a refused take-off stays disarmed
+        return self._mode_op(addr, PLANE[mode])
+
+    def _mode_op(self, addr: int, custom_mode: int) -> Op:
+        """DO_SET_MODE; once accepted the mode is in effect (ArduPilot switches before it
+        answers), so the station shows it without waiting up to 1 s for the next HEARTBEAT."""
+        op = self.client.set_mode(addr, custom_mode)
+
+        def switched(done: Op) -> None:
+            v = self.client.vehicles.get(addr)
+            if done.ok and v is not None:
+                v.custom_mode = custom_mode
+
+        op.callbacks.append(switched)
+        return op
 
     def send_waypoint(self, addr: int, wp: Waypoint) -> Op | Chain:
         c = self.client
@@ -376,6 +449,14 @@ class MavlinkAdapter:
                            wp.lat, wp.lon, wp.alt,
                            frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # fmt: skip
             op.desc = "go-to waypoint"
+
+            def remember(done: Op) -> None:
+                v = c.vehicles.get(addr)
+                if done.ok and v is not None:
+                    self.goto[addr] = wp
+                    v.custom_mode = PLANE[Mode.FOLLOW]  # CHANGE_MODE: GUIDED once accepted
+
+            op.callbacks.append(remember)
             return op
         return Done("waypoint", False, f"refused: waypoint slot {wp.slot} is sent as a list")
 
@@ -448,3 +529,36 @@ class MavlinkAdapter:
         ]
         self._rc_sent = -math.inf
         return Done("RC sticks")
+
+
+def open_mavlink(link: str, *, ack_timeout, retries, poll_period, seed, clock_t):
+    """Open a MAVLink link: (adapter, sim world or None, lock-step?, station clock).
+
+    ``mavlink+sim://`` is the in-process simulator (lock-step unless clock=wall: `clock_t` is
+    then the station's simulated time); ``mavlink+tcp/udp/serial://`` and ``mavlink:`` are
+    real links. `ack_timeout` is the command timeout (default 0.5 s) and `retries` the resends
+    of an idempotent command; missions keep the protocol's own timeouts. `seed` is unused (the
+    client's retries are not randomised). The client runs once the station starts it."""
+    from drivers.mavlink.transport import MavutilTransport
+
+    world = None
+    lockstep = False
+    if link.startswith("mavlink+sim:"):
+        from sim.mavlink.link import open_mavlink_sim
+
+        world, transport, spec = open_mavlink_sim(link)
+        lockstep = spec.clock == "sim"
+        clock = clock_t if lockstep else transport.now
+    else:
+        transport = MavutilTransport(link)
+        t0 = time.monotonic()
+        clock = lambda: time.monotonic() - t0  # noqa: E731
+    client = MavlinkClient(
+        transport,
+        clock,
+        command_timeout=0.5 if ack_timeout is None else ack_timeout,
+        command_retries=retries,
+        poll_period=poll_period,
+    )
+    adapter = MavlinkAdapter(client, world=world if lockstep else None)
+    return adapter, world, lockstep, clock
