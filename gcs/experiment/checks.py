@@ -10,12 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.validate import DYNAMIC, OSCILLATOR
-from gcs.experiment.edf import MAX_STAGES, Experiment
+from gcs.experiment.edf import MAX_STAGES, STAGE_SECONDS, Experiment
 from gcs.experiment.paths import vc_pose
 
 ROBOT_REACH = 0.2
 """Half the length of an AmigoBot with a margin (m): how far its body reaches past its slot."""
-STAGE_SECONDS = 10.0
 
 
 def _running(experiment: Experiment, robots: list[int] | None, number: int) -> np.ndarray:

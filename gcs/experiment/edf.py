@@ -30,6 +30,8 @@ from gcs.experiment import topology
 from gcs.experiment.settings import SettingError, SimSettings, apply_line, format_lines
 
 MAX_STAGES = 9
+STAGE_SECONDS = 10.0
+"""Length of a stage (s): the thesis switches stages every 10 s."""
 MAX_CODE = 16
 DF_CODES = frozenset({12, 13, 14})
 SECTIONS = ("CM", "LA", "DF", "CO")

@@ -13,11 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from controllers.angles import wrap_angle
 from controllers.base import Reference
-from gcs.experiment.edf import MAX_STAGES, Experiment, Stage
+from gcs.experiment.edf import MAX_STAGES, STAGE_SECONDS, Experiment, Stage
 from gcs.experiment.paths import PathParams, vc_pose
-
-STAGE_SECONDS = 10.0
 
 
 def stage_number(t: float, stage_seconds: float = STAGE_SECONDS) -> int:
@@ -106,7 +105,7 @@ class Planner:
             self._enter_stage(number, t)
         pose, rate = vc_pose(cfg.path, t, cfg.path_params)
         if self._theta is not None:  # unwrap: the nearest turn to the last heading
-            pose[2] = self._theta + math.remainder(pose[2] - self._theta, math.tau)
+            pose[2] = self._theta + float(wrap_angle(pose[2] - self._theta))
         self._theta = float(pose[2])
         osc = self._osc_still
         if osc is None:

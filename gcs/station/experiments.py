@@ -121,4 +121,3 @@ class ExperimentService:
             return True
         self._thread.join(timeout)
         return not self._thread.is_alive()
-

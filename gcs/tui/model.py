@@ -17,14 +17,20 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.experiment.edf import EdfError, Experiment, example_names, example_path, read_edf
+from gcs.experiment.edf import (
+    STAGE_SECONDS,
+    EdfError,
+    Experiment,
+    example_names,
+    example_path,
+    read_edf,
+)
 from gcs.experiment.paths import PATH_NAMES
 from gcs.runner import RunConfig, TickSnapshot
 from gcs.station.events import EventLog
 from gcs.station.experiments import ExperimentService
 from sim.world import WorldConfig
 
-STAGE_SECONDS = 10.0
 SIM_LINK = "sim://"
 DEFAULT_ARENA = (5.0, 5.0)
 """Width and height (m) of the walled arena when the experiment says nothing."""

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers.angles import wrap_angle
+
 G = 9.80665
 EARTH_R = 6378137.0
 P0 = 101325.0
@@ -42,7 +44,8 @@ def std_pressure(h_msl: float) -> float:
 
 
 def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+    """`a` wrapped into (-pi, pi] as a float (the project's one rule, controllers.angles)."""
+    return float(wrap_angle(a))
 
 
 _SOC = np.array([0.0, 0.04, 0.15, 0.23, 0.5, 0.8, 1.0])

@@ -9,6 +9,7 @@ from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.widgets import Button, RichLog, Select
 
+from controllers.angles import wrap_angle
 from controllers.base import CODE_NAMES
 from gcs.experiment.paths import PATH_NAMES
 from gcs.runner import TickSnapshot
@@ -202,7 +203,7 @@ class ExperimentsPane(Vertical):
                     continue
                 x, y, th = snap.pose[i]
                 v = snap.velocity[i, 0]
-                heading = math.degrees(math.remainder(th, math.tau)) if math.isfinite(th) else th
+                heading = math.degrees(wrap_angle(th)) if math.isfinite(th) else th
                 values = {
                     "x": fmt(x, "5.2f"),
                     "y": fmt(y, "5.2f"),
