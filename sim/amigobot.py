@@ -1,6 +1,6 @@
 """AmigoBot models: geometry, sonar layout and drive limits.
 
-Numbers from ``reference/arcos-protocol.md`` §4.3 (ARIA ``amigo.p`` / ``amigo-sh.p`` and the
+Numbers from ARIA's robot parameter files (``amigo.p`` / ``amigo-sh.p``) and the
 MobileSim/AMRISim ``PioneerRobotModels.world.inc`` models).  Units: m, m/s, rad, rad/s.
 """
 

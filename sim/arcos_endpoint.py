@@ -1,7 +1,7 @@
 """A MobileSim-like ARCOS endpoint: serves the simulator's robots over TCP (one port per robot,
 from 8101) or a pty, so ARIA programs and our own client drive the same pymunk robots.
 
-Behaviour follows /work/shared/reference/arcos-protocol.md §2, §3, §5, §6:
+Behaviour follows ARIA and MobileSim (docs/protocols/arcos.md, "Simulator endpoint"):
 
 * before OPEN: SYNC0/SYNC1 echoed, SYNC2 answered with name/class/subclass; out-of-order SYNCs
   tolerated; OPEN and CLOSE accepted with or without an argument;

@@ -10,7 +10,8 @@ Usage::
     x, y, th = client.pose                     # m, m, rad
     await client.close()                       # ENABLE 0, CLOSE 1, disconnect
 
-Facts from /work/shared/reference/arcos-protocol.md §2 (session), §4 (SIP and units).
+The session and the SIP units are those of ARIA and the AmigoBot firmware, as written down in
+docs/protocols/arcos.md.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """ARCOS packet codec: framing, checksum, argument encodings, streaming decoder, and the
 robot->client packets (SYNC replies, motor SIP, CONFIGpac, ENCODERpac).
 
-Byte-level facts: /work/shared/reference/arcos-protocol.md (cited as "ref §n"). Frame (ref §1.1):
+Byte-level facts as in ARIA and the AmigoBot operations manual (docs/protocols/arcos.md;
+"ref §n" below numbers the sections of the protocol notes this module was written from). Frame:
 ``FA FB N ID payload... CK_hi CK_lo`` with N = 1 + len(payload) + 2. Payload numbers are
 little-endian, the checksum is big-endian.
 
