@@ -177,7 +177,7 @@ async def test_bad_matrix_value_shows_message_and_saves_nothing(robots_app, work
         await pilot.click("#ed-save")
         await pilot.pause()
         assert "diagonal" in str(app.query_one("#err-cm", Static).content)
-        assert "a: expected a number" in str(app.query_one("#err-df", Static).content)
+        assert "expected DF a, found 'x'" in str(app.query_one("#err-df", Static).content)
         assert not target.exists()
 
 
