@@ -25,6 +25,7 @@ cannot encode a value fails that one `Pending` with the reason and keeps its lin
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -170,3 +171,9 @@ class AutopilotAdapter(Protocol):
     def set_rc_destination(self, addr: int) -> Pending: ...
 
     def set_rc_sticks(self, aileron: int, elevator: int, throttle: int, rudder: int) -> Pending: ...
+
+
+def since_now() -> Callable[[], float]:
+    """The station clock of a real link: seconds since the link was opened (monotonic)."""
+    t0 = time.monotonic()
+    return lambda: time.monotonic() - t0

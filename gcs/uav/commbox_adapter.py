@@ -5,14 +5,13 @@ the station always sent (docs/protocols/commbox.md)."""
 from __future__ import annotations
 
 import contextlib
-import time
 from collections.abc import Callable, Sequence
 
 from drivers.commbox import packets as P
 from drivers.commbox.client import Command, CommBoxClient
 from drivers.commbox.packets import COMMBOX_ADDR, Mode, WpSlot
 from drivers.commbox.transport import open_transport
-from gcs.uav.adapter import FailsafeSettings, PollHealth
+from gcs.uav.adapter import FailsafeSettings, PollHealth, since_now
 
 SENSOR_NAMES = {s: s.name.lower() for s in P.Sensor}
 
@@ -231,8 +230,7 @@ def open_commbox(link: str, *, ack_timeout, retries, poll_period, seed, clock_t)
         clock = clock_t if lockstep else transport.now
     else:
         transport = open_transport(link)
-        t0 = time.monotonic()
-        clock = lambda: time.monotonic() - t0  # noqa: E731
+        clock = since_now()
     adapter = CommBoxAdapter(
         transport,
         clock,

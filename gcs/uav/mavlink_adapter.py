@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,7 +33,7 @@ from drivers.mavlink.client import (
 )
 from drivers.mavlink.mission import MissionItem, home_item
 from drivers.mavlink.tlog import TlogWriter
-from gcs.uav.adapter import FailsafeSettings, Listener, PollHealth
+from gcs.uav.adapter import FailsafeSettings, Listener, PollHealth, since_now
 
 PLANE = {
     Mode.MANUAL: 0,
@@ -551,8 +550,7 @@ def open_mavlink(link: str, *, ack_timeout, retries, poll_period, seed, clock_t)
         clock = clock_t if lockstep else transport.now
     else:
         transport = MavutilTransport(link)
-        t0 = time.monotonic()
-        clock = lambda: time.monotonic() - t0  # noqa: E731
+        clock = since_now()
     client = MavlinkClient(
         transport,
         clock,
