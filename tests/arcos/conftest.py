@@ -32,7 +32,10 @@ class RawClient:
 
     async def _pump(self):
         while True:
-            data = await self.reader.read(4096)
+            try:
+                data = await self.reader.read(4096)
+            except ConnectionError:  # the robot hung up while we were still writing: a reset
+                data = b""
             if not data:
                 self.eof = True
                 self._new.set()
