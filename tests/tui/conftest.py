@@ -87,3 +87,11 @@ async def wait_sim(pilot, predicate, sim_timeout: float = 30.0, wall_timeout: fl
             app.tick()
         await pilot.pause()
     return bool(predicate())
+
+
+async def click(pilot, selector: str) -> None:
+    """Click a button as an operator would: a Textual button ignores a click during the
+    0.2 s "active" flash of the previous one, so wait for the flash to end first."""
+    button = pilot.app.query_one(selector)
+    assert await wait_for(pilot, lambda: not button.has_class("-active"), timeout=2.0)
+    await pilot.click(selector)

@@ -14,7 +14,7 @@ from gcs.tui.screens.logs import LogsPane
 from gcs.tui.widgets.map import MapView
 from gcs.tui.widgets.matrix import MatrixGrid
 from gcs.tui.widgets.tables import TextTable
-from tests.tui.conftest import wait_for, wait_workers
+from tests.tui.conftest import click, wait_for, wait_workers
 
 
 def cells(app: GcsApp, column: str) -> list[str]:
@@ -122,12 +122,12 @@ async def test_editor_create_save_reload_same_values(robots_app, workdir):
             strict=True,
         ):
             await set_input(pilot, app, f"#ed-co-{name}", v)
-        await pilot.click("#ed-add")
+        await click(pilot, "#ed-add")
         await set_input(pilot, app, "#ed-la", "3 1 1")
         await set_input(pilot, app, "#ed-df-poe", "0")
-        await pilot.click("#ed-add")
+        await click(pilot, "#ed-add")
         await set_input(pilot, app, "#ed-file", str(target))
-        await pilot.click("#ed-save")
+        await click(pilot, "#ed-save")
         await pilot.pause()
         assert target.exists(), app.query_one("#err-file", Static).content
         exp = read_edf(target)
@@ -140,7 +140,7 @@ async def test_editor_create_save_reload_same_values(robots_app, workdir):
         # reload: a fresh form, then Open shows the same values
         editor.new(3)
         await set_input(pilot, app, "#ed-file", str(target))
-        await pilot.click("#ed-open")
+        await click(pilot, "#ed-open")
         await pilot.pause()
         assert len(editor.stages) == 2
         assert editor.stages[0] == s1 and editor.stages[1] == s2
@@ -162,7 +162,7 @@ async def test_bad_matrix_value_shows_message_and_saves_nothing(robots_app, work
         grid.focus()
         await pilot.press("right", "2")  # row 1, column 2 := 2
         assert grid.matrix[0, 1] == 2
-        await pilot.click("#ed-save")
+        await click(pilot, "#ed-save")
         await pilot.pause()
         message = str(app.query_one("#err-cm", Static).content)
         assert "row 1, column 2" in message and "0 or 1" in message
@@ -174,7 +174,7 @@ async def test_bad_matrix_value_shows_message_and_saves_nothing(robots_app, work
         grid.cursor = (1, 1)
         await pilot.press("1")  # a 1 on the diagonal
         await set_input(pilot, app, "#ed-df-a", "x")
-        await pilot.click("#ed-save")
+        await click(pilot, "#ed-save")
         await pilot.pause()
         assert "diagonal" in str(app.query_one("#err-cm", Static).content)
         assert "expected DF a, found 'x'" in str(app.query_one("#err-df", Static).content)

@@ -6,6 +6,7 @@ from textual.widgets import Input, OptionList, Select
 
 from gcs.tui.screens.dialogs import ConfirmScreen, FormScreen
 from gcs.tui.screens.editor import EditorPane
+from tests.tui.conftest import click
 
 
 async def test_saved_file_is_offered_at_once_and_replacing_a_file_asks(robots_app, workdir):
@@ -14,7 +15,7 @@ async def test_saved_file_is_offered_at_once_and_replacing_a_file_asks(robots_ap
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.press("f2")
         app.query_one("#ed-file", Input).value = str(target)
-        await pilot.click("#ed-save")
+        await click(pilot, "#ed-save")
         await pilot.pause()
         assert target.exists()
         app.query_one("#exp-file", Select).value = str(target)  # refused if not offered
@@ -22,14 +23,14 @@ async def test_saved_file_is_offered_at_once_and_replacing_a_file_asks(robots_ap
         target.write_text(target.read_text() + "\n")
         before = target.read_text()
         app.query_one(EditorPane).saved = None
-        await pilot.click("#ed-save")
+        await click(pilot, "#ed-save")
         await pilot.pause()
         assert isinstance(app.screen, ConfirmScreen)
         assert "mine.edf exists" in str(app.screen.query_one("#question").content)
         await pilot.press("n")
         await pilot.pause()
         assert target.read_text() == before
-        await pilot.click("#ed-save")
+        await click(pilot, "#ed-save")
         await pilot.pause()
         await pilot.press("y")
         await pilot.pause()
