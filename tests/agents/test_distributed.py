@@ -80,10 +80,10 @@ def _agents_by_hand(tmp_path, experiment, duration, sim_port, zenoh_port):
 @pytest.mark.slow
 def test_a_killed_agent_is_counted_out_and_back_in(tmp_path):
     sim, station, agents, commands = _agents_by_hand(
-        tmp_path, "dynamic_membership", 20, sim_port=28211, zenoh_port=28452
+        tmp_path, "dynamic_membership", 16, sim_port=28211, zenoh_port=28452
     )
     try:
-        # Kill agent 2 once the run is 5 s in (its log has rows), restart it 5 s later.
+        # Kill agent 2 once the run is 3 s in (its log has rows), restart it 5 s later.
         events = []
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
@@ -91,7 +91,7 @@ def test_a_killed_agent_is_counted_out_and_back_in(tmp_path):
             events.append(line)
             if "placed their robots" in line:
                 break
-        time.sleep(5.0)
+        time.sleep(3.0)
         os.kill(agents[2].pid, signal.SIGKILL)
         agents[2].wait()
         time.sleep(5.0)

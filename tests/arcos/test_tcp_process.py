@@ -16,7 +16,11 @@ ROOT = Path(__file__).resolve().parents[2]
 START = (0.5, -0.5, 0.3)
 
 
-async def run_square(url: str, timeout: float = 28.0) -> dict:
+SIDE = 0.5
+"""m: half the script's default side, so that the run takes seconds, not twenty."""
+
+
+async def run_square(url: str, timeout: float = 20.0) -> dict:
     proc = await asyncio.create_subprocess_exec(
         sys.executable,
         "-m",
@@ -25,6 +29,10 @@ async def run_square(url: str, timeout: float = 28.0) -> dict:
         url,
         "--start",
         ",".join(map(str, START)),
+        "--side",
+        str(SIDE),
+        "--turn",
+        "120",
         cwd=ROOT,
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.PIPE,

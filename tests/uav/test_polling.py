@@ -83,13 +83,13 @@ def test_two_aircraft_2hz_wall_clock_tcp(served_world, kind, tmp_path):
     ep = srv.endpoints[0]
     st = UavStation(ep, logs_dir=tmp_path)
     paths = [st.start_telemetry_log(a).data for a in (1, 2)]
-    st.run_for(10.0)
+    st.run_for(6.0)
     for a in (1, 2):
         st.stop_telemetry_log(a)
-    rates = _rates(paths, 10.0)
+    rates = _rates(paths, 6.0)  # 12 ± 1 samples each
     assert all(abs(r - 2.0) <= 0.2 for r in rates), rates
     n, bad = _never_two_in_flight(srv.world)
-    assert bad == 0 and n >= 36
+    assert bad == 0 and n >= 21  # of 24 polls
     st.close()
 
 
