@@ -15,6 +15,7 @@ without `mmap_mode` reads it.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Sequence
@@ -105,8 +106,20 @@ class TeamFileWriter:
         if not count:
             return
         data = self._buffer[:count].tobytes()
-        self.size = append_whole(self.path, data, self.size)
-        self.ticks += count
+        tick = self._buffer[0].nbytes
+        try:
+            self.size = append_whole(self.path, data, self.size, record=tick)
+            self.ticks += count
+        except LogWriteError as exc:  # count the ticks that reached the disk, then stop
+            self.ticks += (exc.size - self.size) // tick
+            self.size = exc.size
+            with contextlib.suppress(LogWriteError):  # the header counts fewer: still loads
+                self._write_head()
+            raise
+        self._write_head()
+
+    def _write_head(self) -> None:
+        """Rewrite the header in place (it never grows the file) with the ticks on disk."""
         try:
             fd = os.open(self.path, os.O_WRONLY)
             try:

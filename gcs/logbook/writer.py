@@ -7,8 +7,9 @@ Rows wait in memory (at most `flush_interval`, one second of wall time by defaul
 the file as whole lines, written by the run's own thread: there is no second process or
 thread that could hang or die holding rows. Each flush opens the file, appends and closes it,
 so a run keeps no descriptor per file and any number of files fits any descriptor limit. A
-write that fails (full disk, file-size limit) is cut back to the last whole line and raised
-as `LogWriteError`: every file on disk always ends in a whole line.
+write that fails part-way (full disk, file-size limit) keeps every whole line that reached
+the disk, cuts the rest and is raised as `LogWriteError`: every file on disk always ends in a
+whole line, and no row that fitted is lost.
 """
 
 from __future__ import annotations
@@ -26,7 +27,12 @@ BUFFER_BYTES = 16 << 20
 
 
 class LogWriteError(OSError):
-    """A log file that could not be written; the message names it (one line)."""
+    """A log file that could not be written; the message names it (one line). `size`: the
+    file's good length after the failure (whole records only), when it is known."""
+
+    def __init__(self, message: str, size: int | None = None):
+        super().__init__(message)
+        self.size = size
 
 
 def format_values(values: Sequence[float], columns: int) -> str:
@@ -48,22 +54,26 @@ def format_block(rows: np.ndarray) -> str:
     return format_values(rows.ravel().tolist(), rows.shape[1])
 
 
-def append_whole(path: Path, data: bytes, size: int) -> int:
+def append_whole(path: Path, data: bytes, size: int, record: int | None = None) -> int:
     """Append `data` to the file at `path` whose good length is `size` bytes; the new length.
-    On failure the file is cut back to `size` (nothing half written stays) and
-    `LogWriteError` is raised."""
+    `data` is whole lines, or whole records of `record` bytes. When the disk takes only part
+    of it, the file keeps the whole lines (records) that reached it, is cut after the last
+    one, and `LogWriteError` is raised with that length."""
     try:
         fd = os.open(path, os.O_WRONLY | os.O_APPEND)
     except OSError as exc:
-        raise LogWriteError(f"{path}: cannot open the log ({exc.strerror})") from None
+        raise LogWriteError(f"{path}: cannot open the log ({exc.strerror})", size) from None
+    written = 0
     try:
         view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view) :]
+        while written < len(data):
+            written += os.write(fd, view[written:])
     except OSError as exc:
+        whole = written - written % record if record else data.rfind(b"\n", 0, written) + 1
         with contextlib.suppress(OSError):
-            os.ftruncate(fd, size)
-        raise LogWriteError(f"{path}: cannot write the log ({exc.strerror})") from None
+            os.ftruncate(fd, size + whole)
+        message = f"{path}: cannot write the log ({exc.strerror})"
+        raise LogWriteError(message, size + whole) from None
     finally:
         os.close(fd)
     return size + len(data)
@@ -84,7 +94,11 @@ class LogFile:
         self.append("".join(f"% {c}\n" for c in comments) + "% " + " ".join(self.columns) + "\n")
 
     def append(self, text: str) -> None:
-        self.size = append_whole(self.path, text.encode("ascii"), self.size)
+        try:
+            self.size = append_whole(self.path, text.encode("ascii"), self.size)
+        except LogWriteError as exc:
+            self.size = exc.size
+            raise
 
     def close(self) -> None:
         """Nothing is held open: kept for the writers' symmetry."""
@@ -189,7 +203,8 @@ class TeamLogWriter:
 
     def flush(self) -> None:
         """Every queued row to its file. Rows a failing file could not take are dropped
-        with the error (the run stops on it); the other files still get theirs."""
+        with the error (the run stops on it), those it took are kept; the other files still
+        get theirs."""
         count, self._count = self._count, 0
         self._last_flush = time.monotonic()
         failure: LogWriteError | None = None

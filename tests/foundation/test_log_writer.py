@@ -40,12 +40,12 @@ def test_team_writer_rows_reach_their_files_in_order(tmp_path):
 
 @pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
 def test_a_file_size_limit_leaves_whole_lines(tmp_path):
-    """Writes past RLIMIT_FSIZE fail part-way: the file is cut back to its last whole line
-    and the error names the file."""
+    """Writes past RLIMIT_FSIZE fail part-way: the file keeps every whole line that fitted,
+    is cut after the last one, and the error names the file."""
     script = (
         "import numpy as np, sys\n"
         "from gcs.logbook.writer import LogWriter, LogWriteError\n"
-        f"log = LogWriter({str(tmp_path / 'a.txt')!r}, ['t', 'x'], buffer_rows=7)\n"
+        f"log = LogWriter({str(tmp_path / 'a.txt')!r}, ['t', 'x'], buffer_rows=700)\n"
         "try:\n"
         "    for k in range(100000):\n"
         "        log.write_row([k * 0.1, np.pi * k])\n"
@@ -61,7 +61,8 @@ def test_a_file_size_limit_leaves_whole_lines(tmp_path):
     )
     assert "a.txt: cannot write the log (File too large)" in out.stdout, out.stderr
     raw = (tmp_path / "a.txt").read_bytes()
-    assert raw.endswith(b"\n") and len(raw) <= 20_000
+    longest = max(len(line) + 1 for line in raw.splitlines())
+    assert raw.endswith(b"\n") and 20_000 - longest < len(raw) <= 20_000  # lines up to the limit
     data = np.loadtxt(tmp_path / "a.txt", comments="%")
     np.testing.assert_allclose(data[:, 1], np.pi * np.arange(len(data)), rtol=1e-8)
 
@@ -94,9 +95,44 @@ def test_a_run_that_cannot_write_stops_and_says_why(tmp_path):
     meta = json.loads((run / "metadata.json").read_text())
     assert meta["stopped_early"] is True and "cannot write" in meta["stop_reason"]
     assert 0 < meta["actual_duration_s"] < 90
+    robots = sorted(run.glob("robot*.txt"))
+    assert len(robots) == 4
     for path in run.glob("*.txt"):
-        assert path.read_bytes().endswith(b"\n")
+        raw = path.read_bytes()
+        assert raw.endswith(b"\n") and len(raw) <= 100_000
         assert len(np.loadtxt(path, comments="%", ndmin=2)) < 900
+    for path in robots:  # every row that fitted under the limit is there, in order
+        raw = path.read_bytes()
+        assert len(raw) > 100_000 - 2 * max(len(line) + 1 for line in raw.splitlines())
+        t = np.loadtxt(path, comments="%", ndmin=2)[:, 0]
+        np.testing.assert_allclose(t, 0.1 * np.arange(len(t)), atol=1e-9)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
+def test_a_team_file_at_its_size_limit_keeps_every_tick_that_fitted(tmp_path):
+    script = (
+        "import numpy as np\n"
+        "from gcs.logbook.team import TeamFileWriter\n"
+        "from gcs.logbook.writer import LogWriteError\n"
+        f"team = TeamFileWriter({str(tmp_path / 'team.npy')!r}, ['t', 'x'], [1, 2, 3])\n"
+        "try:\n"
+        "    for k in range(10000):\n"
+        "        team.write_block(np.array([[k * 0.1, k]] * 3))\n"
+        "except LogWriteError as exc:\n"
+        "    print(exc)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script],
+        preexec_fn=_limit(resource.RLIMIT_FSIZE, 20_000),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert "team.npy: cannot write the log (File too large)" in out.stdout, out.stderr
+    x = read_team(tmp_path / "team.npy")["x"]
+    tick = 3 * 3 * 8  # robots x (t, x, robot) x float64
+    assert (tmp_path / "team.npy").stat().st_size > 20_000 - tick
+    np.testing.assert_array_equal(x[:, 0], np.arange(len(x)))
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_NOFILE is POSIX")
