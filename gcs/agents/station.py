@@ -11,10 +11,12 @@ heard (events.log). By default it starts the robots (`gcs sim`) and the agents i
 from __future__ import annotations
 
 import logging
+import shlex
 import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -68,7 +70,12 @@ class DistributedConfig:
     agents: str = "local"
     """'local': start agents here; 'external': wait for agents started by hand."""
     hosts: dict[int, str] = field(default_factory=dict)
-    """Robot number → user@host: start that agent over OpenSSH."""
+    """Robot number → ssh destination (user@host, ssh://user@host:port): start that agent
+    over OpenSSH."""
+    ssh_command: tuple[str, ...] = ("ssh",)
+    """The ssh client and options of the operator's choosing (`GCS_SSH_COMMAND`)."""
+    remote_gcs: str = "gcs"
+    """How the remote hosts' shell finds `gcs` (`--remote-gcs`), e.g. a venv's bin/gcs."""
     links: dict[int, str] = field(default_factory=dict)
     """Robot number → robot link URL (default: a `gcs sim` ARCOS endpoint started here)."""
     sim_port: int = 8101
@@ -121,9 +128,18 @@ class DistributedRun:
         self._last_heard: dict[int, float] = {}
         self._silent: set[int] = set()
         self._procs: list[subprocess.Popen] = []
+        self._names: dict[int, str] = {}
+        """Process id → how events name it ("agent 3 on lab@pc3")."""
+        self._output: dict[int, tuple[threading.Thread, deque[str]]] = {}
+        """Process id → the thread reading an ssh session's output, and the lines it read
+        before the robots were placed."""
         self.events: list[str] = []
         self.session = None
         self._start_wall: float | None = None
+        self._placed = threading.Event()
+        self._output_lock = threading.Lock()
+        self._events_lock = threading.Lock()
+        self._spawn_failed = False
         self.latency: list[float] = []
         """Seconds from an agent's publishing to the station's receiving, per message."""
         self.lateness: list[float] = []
@@ -157,13 +173,15 @@ class DistributedRun:
                 self._status[p.robot] = float(p.fields["state"])
 
     def _event(self, text: str) -> None:
-        line = f"{time.time():.3f} {text}"
-        self.events.append(line)
-        if self._events_file is not None:
-            self._events_file.write(line + "\n")
-            self._events_file.flush()
-        if callable(self.cfg.on_event):
-            self.cfg.on_event(text)
+        """Record an event (from the run's thread, Zenoh's, or an ssh session's reader)."""
+        with self._events_lock:
+            line = f"{time.time():.3f} {text}"
+            self.events.append(line)
+            if self._events_file is not None:
+                self._events_file.write(line + "\n")
+                self._events_file.flush()
+            if callable(self.cfg.on_event):
+                self.cfg.on_event(text)
 
     _events_file = None
 
@@ -182,6 +200,16 @@ class DistributedRun:
             "--link", self._link(robot), "--zenoh", self.cfg.endpoint,
         ]  # fmt: skip
 
+    def ssh_argv(self, robot: int) -> list[str]:
+        """`ssh -o BatchMode=yes -o LogLevel=ERROR -tt HOST -- REMOTE_GCS agent …`: the
+        operator's keys and ssh configuration, never a password prompt (options given in
+        `ssh_command` come first, so they win); the pseudo-terminal makes the remote sshd hang
+        up the agent (SIGHUP: a clean stop) when the session ends, however it ends. The agent's
+        arguments are quoted for the remote shell; `remote_gcs` is the operator's, as is."""
+        remote = " ".join([self.cfg.remote_gcs, *map(shlex.quote, self.agent_command(robot)[1:])])
+        return [*self.cfg.ssh_command, "-o", "BatchMode=yes", "-o", "LogLevel=ERROR", "-tt",
+                self.cfg.hosts[robot], "--", remote]  # fmt: skip
+
     def start_processes(self) -> None:
         """The simulated robots (when some robot has no link of its own) and the agents."""
         if self.cfg.agents == "external":
@@ -192,16 +220,61 @@ class DistributedRun:
                          "--port", str(self.cfg.sim_port)])  # fmt: skip
             _wait_ports(self.cfg.sim_port, len(simulated), timeout=20.0)
         for robot in self.robots:
-            cmd = self.agent_command(robot)
             host = self.cfg.hosts.get(robot)
             if host:  # OpenSSH with the user's keys: no password is ever stored here
-                self._spawn(["ssh", "-o", "BatchMode=yes", host, "--", *cmd])
+                self._spawn_ssh(robot, host)
             else:
-                self._spawn([sys.executable, "-m", "gcs", *cmd[1:]])
+                cmd = self.agent_command(robot)
+                self._spawn([sys.executable, "-m", "gcs", *cmd[1:]], f"agent {robot}")
 
-    def _spawn(self, cmd: list[str]) -> subprocess.Popen:
+    def _spawn_ssh(self, robot: int, host: str) -> None:
+        """The agent over ssh; what the session prints (ssh's errors, the remote agent's
+        lines) becomes events naming the agent and its host, once the agent has placed its
+        robot (before that, a failure's last line is the one event it gives)."""
+        name = f"agent {robot} on {host}"
+        try:
+            proc = subprocess.Popen(
+                self.ssh_argv(robot), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT, text=True, errors="replace",
+            )  # fmt: skip
+        except OSError as exc:
+            self._event(f"{name}: cannot run {self.cfg.ssh_command[0]!r}: {exc.strerror}")
+            self._spawn_failed = True
+            return
+        self._procs.append(proc)
+        self._names[proc.pid] = name
+        lines: deque[str] = deque(maxlen=100)
+
+        def read() -> None:
+            for line in proc.stdout:
+                line = line.strip()
+                with self._output_lock:
+                    if line and self._placed.is_set():
+                        self._event(f"{name}: {line}")
+                    elif line:
+                        lines.append(line)
+
+        reader = threading.Thread(target=read, name=f"ssh-{robot}", daemon=True)
+        reader.start()
+        self._output[proc.pid] = (reader, lines)
+
+    def _exited_early(self, proc: subprocess.Popen) -> str:
+        """One line on a process that ended before the run started."""
+        name = self._names.get(proc.pid)
+        if proc.pid not in self._output:
+            return f"{name or 'a process'} exited early (status {proc.returncode}): " + " ".join(
+                map(str, proc.args)
+            )
+        reader, lines = self._output[proc.pid]
+        reader.join(2.0)
+        why = lines[-1] if lines else "no output"
+        return f"{name}: the ssh session ended (status {proc.returncode}): {why}"
+
+    def _spawn(self, cmd: list[str], name: str | None = None) -> subprocess.Popen:
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
         self._procs.append(proc)
+        if name:
+            self._names[proc.pid] = name
         return proc
 
     def stop_processes(self) -> None:
@@ -214,6 +287,8 @@ class DistributedRun:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        for reader, _ in self._output.values():  # the sessions' last lines, before the logs close
+            reader.join(2.0)
 
     # --- the run -------------------------------------------------------------------------
     def run(self, stop: threading.Event | None = None) -> DistributedResult:
@@ -289,18 +364,25 @@ class DistributedRun:
                         np.asarray(stage.matrix, dtype=float), self.placement,
                         self.cfg.period, False)  # fmt: skip
         end = time.monotonic() + AGENTS_TIMEOUT
-        while not stop.is_set() and time.monotonic() < end:
+        while not self._spawn_failed and not stop.is_set() and time.monotonic() < end:
             pub.put(encode(schedule_payload(prep)))
             with self._lock:
                 placed = sorted(r for r, s in self._status.items() if s == 2.0)
             if set(placed) >= set(self.robots):
                 self._event(f"all {len(self.robots)} agents placed their robots")
+                with self._output_lock:  # what the ssh sessions printed so far
+                    self._placed.set()
+                    for pid, (_, lines) in self._output.items():
+                        for line in lines:
+                            self._event(f"{self._names[pid]}: {line}")
                 return True
             for proc in self._procs:
                 if proc.poll() is not None:
-                    self._event(f"a process exited early: {' '.join(map(str, proc.args))}")
+                    self._event(self._exited_early(proc))
                     return False
             time.sleep(0.2)
+        if self._spawn_failed:
+            return False
         with self._lock:
             missing = sorted(set(self.robots) - set(self._status))
         self._event(f"agents not ready within {AGENTS_TIMEOUT:.0f} s: {missing}")
@@ -421,8 +503,9 @@ class DistributedRun:
         self._metadata["timing_s"] = self.timing()
         self._metadata["events"] = self.events
         write_metadata(self.run_dir, self._metadata)
-        self._events_file.close()
-        self._events_file = None
+        with self._events_lock:
+            self._events_file.close()
+            self._events_file = None
 
     def timing(self) -> dict[str, float | None]:
         """p50/p99 of the agents' message latency to the station and of their lateness

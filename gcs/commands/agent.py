@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import shlex
 import sys
 
 from drivers.urls import parse_robot_link_url
@@ -67,7 +69,16 @@ def add_distributed_options(p: argparse.ArgumentParser) -> None:
         "--host",
         action="append",
         metavar="N=USER@HOST",
-        help="start agent N on another machine over OpenSSH (keys only; repeatable)",
+        help="start agent N on another machine over OpenSSH (keys only; repeatable); HOST as "
+        "ssh takes it: user@host, a Host of ~/.ssh/config, ssh://user@host:port. The ssh "
+        "client is $GCS_SSH_COMMAND when set (e.g. 'ssh -F lab.cfg'), else ssh",
+    )
+    g.add_argument(
+        "--remote-gcs",
+        default="gcs",
+        metavar="COMMAND",
+        help="how the --host machines' shell runs gcs (default gcs, found on the PATH there), "
+        "e.g. /opt/gcs/.venv/bin/gcs",
     )
     g.add_argument(
         "--zenoh",
@@ -95,13 +106,26 @@ def _robot_of(n: int, text: str, option: str) -> int:
 
 
 def parse_hosts(items: list[str] | None, n: int) -> dict[int, str]:
+    """`N=DESTINATION` → {N: DESTINATION}, the destination as ssh takes it (passed on as is:
+    user@host, a Host alias of the ssh configuration, ssh://user@host:port)."""
     hosts = {}
     for item in items or ():
         number, sep, host = item.partition("=")
-        if not sep or not host:
+        if not sep or not host or host.startswith("-") or any(c.isspace() for c in host):
             raise UsageError(f"--host: expected N=USER@HOST, found {item!r}")
         hosts[_robot_of(n, number, "--host")] = host
     return hosts
+
+
+def ssh_command(environ=os.environ) -> tuple[str, ...]:
+    """The ssh client and its options: `GCS_SSH_COMMAND` (split as a shell would, like git's
+    GIT_SSH_COMMAND) or plain `ssh`, which reads the user's ~/.ssh/config."""
+    text = environ.get("GCS_SSH_COMMAND", "").strip()
+    try:
+        words = shlex.split(text)
+    except ValueError as exc:
+        raise UsageError(f"GCS_SSH_COMMAND: {exc}: {text!r}") from None
+    return tuple(words) or ("ssh",)
 
 
 def run_distributed(args: argparse.Namespace, experiment, links: dict[int, str], path: str) -> int:
@@ -109,6 +133,8 @@ def run_distributed(args: argparse.Namespace, experiment, links: dict[int, str],
     from drivers.agents.session import DEFAULT_ENDPOINT
     from gcs.agents.station import DistributedConfig, DistributedRun
 
+    if not args.remote_gcs.strip():
+        raise UsageError("--remote-gcs: expected a command, found ''")
     cfg = DistributedConfig(
         experiment=experiment,
         path=path,
@@ -118,6 +144,8 @@ def run_distributed(args: argparse.Namespace, experiment, links: dict[int, str],
         endpoint=args.zenoh or DEFAULT_ENDPOINT,
         agents=args.agents,
         hosts=parse_hosts(args.host, experiment.n),
+        ssh_command=ssh_command(),
+        remote_gcs=args.remote_gcs,
         links=links,
         sim_port=args.sim_port,
         on_event=lambda text: print(text, file=sys.stderr, flush=True),
