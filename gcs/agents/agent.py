@@ -203,14 +203,18 @@ class Agent:
         return None
 
     def _wait_start(self, stop: threading.Event) -> Schedule | None:
-        """Report the robot placed until the station's tick 0 (or a later one) arrives."""
+        """Report the robot placed until the station's tick 0 (or a later one) arrives; give up
+        after JOIN_TIMEOUT, or SILENCE_TIMEOUT without the station's tick −1 (it repeats it
+        while the others place their robots: silence means it is gone)."""
         end = time.monotonic() + JOIN_TIMEOUT
-        while not stop.is_set() and time.monotonic() < end:
+        heard = time.monotonic()
+        while not stop.is_set() and time.monotonic() < min(end, heard + SILENCE_TIMEOUT):
             self.hello(2.0)
             try:
                 s = self.schedules.get(timeout=0.2)
             except queue.Empty:
                 continue
+            heard = time.monotonic()
             if s.k >= 0:
                 return s
         return None
