@@ -7,6 +7,7 @@ agent then runs in a fresh login session of the current user, as it would on a l
 
 from __future__ import annotations
 
+import contextlib
 import getpass
 import json
 import os
@@ -190,6 +191,39 @@ def test_stopping_the_station_hangs_up_the_remote_agent(tmp_path, sshd):
     gone = wait_gone(run, timeout=10.0)
     print(f"the remote agent ended {gone:.2f} s after the station")
     assert gone < 2.0, f"the remote agent outlived the station by {gone:.1f} s"
+
+
+def children(pid: int) -> list[int]:
+    text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    return [int(c) for c in text.split()]
+
+
+@pytest.mark.slow
+@needs_sshd
+def test_a_station_killed_outright_leaves_no_remote_agent(tmp_path, sshd):
+    station = start_run(
+        tmp_path, sshd.env(), "--host", f"1={sshd.destination}", "--remote-gcs", REMOTE_GCS,
+        sim_port=28651, zenoh_port=28485, duration="60",
+    )  # fmt: skip
+    run = run_name(station.stdout.readline())
+    started = []
+    try:
+        for line in station.stderr:
+            if "placed their robots" in line:
+                break
+        started = children(station.pid)  # gcs sim, the local agents and the ssh client
+        station.kill()
+        station.wait()
+        # No hang-up reaches the agent (its ssh client lives on): it stops on the schedule's
+        # silence, as the local agents do, and its session ends with it.
+        gone = wait_gone(run, timeout=15.0)
+        print(f"the agents ended {gone:.2f} s after the station was killed")
+    finally:
+        for pid in started:  # `gcs sim` has no such timeout: end it here (that very process)
+            with contextlib.suppress(OSError):
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                if b"sim" in argv and b"28651" in argv:
+                    os.kill(pid, signal.SIGTERM)
 
 
 @needs_ssh
