@@ -216,8 +216,9 @@ class DistributedRun:
             return
         simulated = [r for r in self.robots if r not in self.cfg.links]
         if simulated:
-            self._spawn([sys.executable, "-m", "gcs", "sim", "--robots", str(len(simulated)),
-                         "--port", str(self.cfg.sim_port)])  # fmt: skip
+            sim = [sys.executable, "-m", "gcs", "sim", "--robots", str(len(simulated)),
+                   "--port", str(self.cfg.sim_port), "--until-stdin-closes"]  # fmt: skip
+            self._spawn(sim, stdin=subprocess.PIPE)  # ends with this process, even by kill -9
             _wait_ports(self.cfg.sim_port, len(simulated), timeout=20.0)
         for robot in self.robots:
             host = self.cfg.hosts.get(robot)
@@ -270,8 +271,8 @@ class DistributedRun:
         why = lines[-1] if lines else "no output"
         return f"{name}: the ssh session ended (status {proc.returncode}): {why}"
 
-    def _spawn(self, cmd: list[str], name: str | None = None) -> subprocess.Popen:
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+    def _spawn(self, cmd: list[str], name: str | None = None, stdin=subprocess.DEVNULL):
+        proc = subprocess.Popen(cmd, stdin=stdin)
         self._procs.append(proc)
         if name:
             self._names[proc.pid] = name
@@ -287,6 +288,8 @@ class DistributedRun:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+            if proc.stdin is not None:
+                proc.stdin.close()
         for reader, _ in self._output.values():  # the sessions' last lines, before the logs close
             reader.join(2.0)
 

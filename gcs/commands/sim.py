@@ -110,7 +110,26 @@ def register(subparsers) -> None:
     p.add_argument(
         "--seed", type=common.SEED, default=0, help="seed of the fault injector (default 0)"
     )
+    p.add_argument(
+        "--until-stdin-closes",
+        action="store_true",
+        help="also stop when standard input reaches its end: a parent holding the pipe "
+        "(gcs run --distributed) may die, even by kill -9, without leaving the simulator on "
+        "the ports of its next run",
+    )
     p.set_defaults(func=serve)
+
+
+def _stop_at_end_of_stdin(stop: threading.Event) -> None:
+    """Read standard input to its end (the parent's end of the pipe closed), then stop."""
+
+    def watch() -> None:
+        sys.stdin.buffer.read()
+        if not stop.is_set():
+            print("gcs sim: standard input closed: stopping", file=sys.stderr, flush=True)
+            stop.set()
+
+    threading.Thread(target=watch, daemon=True, name="stdin watch").start()
 
 
 def serve(args: argparse.Namespace) -> int:
@@ -189,6 +208,8 @@ def serve(args: argparse.Namespace) -> int:
         )
     for thread in threads:
         thread.start()
+    if args.until_stdin_closes:
+        _stop_at_end_of_stdin(stop)
     try:  # Ctrl-C, SIGTERM and SIGHUP all arrive as KeyboardInterrupt (gcs.cli)
         while any(t.is_alive() for t in threads) and not errors:
             for thread in threads:

@@ -11,6 +11,7 @@ import contextlib
 import getpass
 import json
 import os
+import select
 import shlex
 import shutil
 import signal
@@ -193,6 +194,26 @@ def test_stopping_the_station_hangs_up_the_remote_agent(tmp_path, sshd):
     assert gone < 2.0, f"the remote agent outlived the station by {gone:.1f} s"
 
 
+def cmdline(pid: int) -> bytes:
+    """The process's argv, NUL-separated; b"" once it has ended."""
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def exits_within(pid: int, timeout: float) -> bool:
+    """Whether the process (not ours to wait for) ends within timeout s (Linux pidfd)."""
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        return True
+    try:
+        return bool(select.select([fd], [], [], timeout)[0])
+    finally:
+        os.close(fd)
+
+
 def children(pid: int) -> list[int]:
     text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
     return [int(c) for c in text.split()]
@@ -212,17 +233,19 @@ def test_a_station_killed_outright_leaves_no_remote_agent(tmp_path, sshd):
             if "placed their robots" in line:
                 break
         started = children(station.pid)  # gcs sim, the local agents and the ssh client
+        sims = [p for p in started if b"sim" in cmdline(p).split(b"\0")]
         station.kill()
         station.wait()
         # No hang-up reaches the agent (its ssh client lives on): it stops on the schedule's
         # silence, as the local agents do, and its session ends with it.
         gone = wait_gone(run, timeout=15.0)
         print(f"the agents ended {gone:.2f} s after the station was killed")
+        # `gcs sim` reads the station's pipe to its end: it stops at once, freeing its ports.
+        assert len(sims) == 1 and exits_within(sims[0], 10.0)
     finally:
-        for pid in started:  # `gcs sim` has no such timeout: end it here (that very process)
-            with contextlib.suppress(OSError):
-                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-                if b"sim" in argv and b"28651" in argv:
+        for pid in started:  # should the simulator not have stopped, end it here
+            if b"sim" in cmdline(pid).split(b"\0"):
+                with contextlib.suppress(OSError):
                     os.kill(pid, signal.SIGTERM)
 
 
