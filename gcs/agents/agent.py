@@ -167,6 +167,9 @@ class Agent:
         stop = stop or threading.Event()
         first = self._wait_first(stop)
         if first is None:
+            if not stop.is_set():
+                wait = JOIN_TIMEOUT
+                log.error("robot %d: no schedule from a station in %.0f s", self.robot, wait)
             return 1
         n = len(first.codes)
         self.core = AgentCore(n, self.robot, self.gains)
@@ -175,6 +178,8 @@ class Agent:
             self.link.open(tuple(first.placement[row]))
             s = self._wait_start(stop)
             if s is None:
+                if not stop.is_set():
+                    log.error("robot %d: the station fell silent before tick 0", self.robot)
                 return 1
         else:  # joined a run under way: the robot stays where it is
             self.link.open(None)
@@ -186,7 +191,10 @@ class Agent:
                     return 0
                 s = self._next(stop)
                 if s is None:
-                    return 0 if stop.is_set() else 1
+                    if stop.is_set():
+                        return 0
+                    log.error("robot %d: the station fell silent: robot stopped", self.robot)
+                    return 1
         finally:
             self.link.command(0.0, 0.0)
             self.hello(0.0)
