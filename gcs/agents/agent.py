@@ -181,8 +181,9 @@ class Agent:
                 if not stop.is_set():
                     log.error("robot %d: the station fell silent before tick 0", self.robot)
                 return 1
-        else:  # joined a run under way: the robot stays where it is
-            self.link.open(None)
+        else:  # joined a run under way: the robot resumes from where the station last saw it
+            last_seen = first.placement[row]
+            self.link.open(tuple(last_seen) if np.isfinite(last_seen).all() else None)
             s = first
         try:
             while not stop.is_set():

@@ -121,6 +121,9 @@ class DistributedRun:
         self.placement[np.array(self.robots) - 1] = team_placement(
             len(self.robots), cfg.placement_radius
         )
+        self.last_seen = self.placement.copy()
+        """Each robot's last pose heard by the station (its placement until then): what the
+        schedule gives an agent joining the run under way, whose robot's odometry restarted."""
         self._lock = threading.Lock()
         self._messages: dict[int, dict[int, Payload]] = {}
         """tick k → robot → message."""
@@ -355,7 +358,7 @@ class DistributedRun:
             sample.stage_started,
             np.asarray(sample.stage.leaders, dtype=int),
             np.asarray(sample.stage.matrix, dtype=float),
-            self.placement,
+            self.last_seen,
             self.cfg.period,
             last,
         )
@@ -468,6 +471,9 @@ class DistributedRun:
                 for name, columns in LOGGED_FIELDS.items():
                     if name in p.fields:
                         row[[COLUMN[c] for c in columns]] = p.fields[name]
+                pose = row[[COLUMN["x"], COLUMN["y"], COLUMN["theta"]]]
+                if np.isfinite(pose).all():
+                    self.last_seen[robot - 1] = pose
                 self._last_message[robot] = p
             writer.write_row(row)
             rows[robot - 1] = row

@@ -107,6 +107,11 @@ def test_a_killed_agent_is_counted_out_and_back_in(tmp_path):
     gone = (r2["link"] == 0) & (r2["t"] > 1.0)
     assert gone.any() and not gone[-30:].any()  # silent for a while, back by the end
     t_gone, t_back = r2["t"][gone][0], r2["t"][gone][-1]
+    # The restarted agent's robot resumes where the station last saw it (its odometry had
+    # restarted at the origin with its new connection).
+    before, after = np.flatnonzero(r2["t"] < t_gone)[-1], np.flatnonzero(r2["t"] > t_back)[0]
+    jump = np.hypot(r2["x"][after] - r2["x"][before], r2["y"][after] - r2["y"][before])
+    assert jump < 0.1, (r2["x"][[before, after]], r2["y"][[before, after]])
     team = r1["team"]
     during = (r1["t"] > t_gone) & (r1["t"] < t_back)
     assert np.nanmax(team[r1["t"] < t_gone]) == 3  # robots 1-3 (robot 4 is not connected)
