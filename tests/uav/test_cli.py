@@ -8,10 +8,18 @@ from pathlib import Path
 import numpy as np
 
 from gcs.cli import main
+from tests.uav.processes import GCS, commbox_sim, follow_args
 
 
 def run(capsys, *argv):
     code = main(["uav", *argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def follow(capsys, logs, duration: float):
+    """`gcs uav follow` in this process, aircraft 2 behind aircraft 1 of the lock-step sim."""
+    code = main(follow_args("sim://?state=airborne", logs, duration))
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -148,20 +156,7 @@ def test_status_prints_one_aircraft(capsys):
 
 
 def test_follow_reports_progress_and_a_summary_without_nan(capsys, tmp_path):
-    code, out, _ = run(
-        capsys,
-        "--link",
-        "sim://?state=airborne",
-        "--logs",
-        str(tmp_path),
-        "follow",
-        "--leader",
-        "1",
-        "--follower",
-        "2",
-        "--duration",
-        "25",
-    )
+    code, out, _ = follow(capsys, tmp_path, 25)
     assert code == 0, out
     lines = out.splitlines()
     assert any(ln.startswith("t ") and "waypoints" in ln for ln in lines)  # progress, piped
@@ -187,20 +182,7 @@ def test_follow_interrupted_cleans_up(capsys, tmp_path, monkeypatch):
         return real(self, seconds)
 
     monkeypatch.setattr(UavStation, "run_for", run_for)
-    code, out, _ = run(
-        capsys,
-        "--link",
-        "sim://?state=airborne",
-        "--logs",
-        str(tmp_path),
-        "follow",
-        "--leader",
-        "1",
-        "--follower",
-        "2",
-        "--duration",
-        "100",
-    )
+    code, out, _ = follow(capsys, tmp_path, 100)
     assert code == 130
     assert "interrupted" in out and "waypoints acknowledged" in out
     (folder,) = tmp_path.iterdir()
@@ -211,20 +193,7 @@ def test_follow_interrupted_cleans_up(capsys, tmp_path, monkeypatch):
 
 
 def test_every_log_of_a_uav_run_loads_with_numpy(capsys, tmp_path):
-    code, out, _ = run(
-        capsys,
-        "--link",
-        "sim://?state=airborne",
-        "--logs",
-        str(tmp_path),
-        "follow",
-        "--leader",
-        "1",
-        "--follower",
-        "2",
-        "--duration",
-        "5",
-    )
+    code, out, _ = follow(capsys, tmp_path, 5)
     assert code == 0, out
     (folder,) = tmp_path.iterdir()
     txt = sorted(folder.glob("*.txt"))
@@ -242,43 +211,13 @@ def test_every_log_of_a_uav_run_loads_with_numpy(capsys, tmp_path):
 
 
 def test_telemetry_exits_nonzero_when_the_link_died(capsys, tmp_path):
-    import os
-    import socket
-    import subprocess
-    import sys
     import threading
-    import time
 
-    port = 22412
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "sim", "--aircraft", "1", "--commbox-port", str(port)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": os.getcwd()},
-    )
-    try:
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            try:
-                socket.create_connection(("127.0.0.1", port), 0.2).close()
-                break
-            except OSError:
-                time.sleep(0.1)
+    with commbox_sim(1) as (proc, url):
         threading.Timer(1.0, proc.kill).start()
         code, out, _ = run(
-            capsys,
-            "--link",
-            f"tcp://127.0.0.1:{port}",
-            "telemetry",
-            "--seconds",
-            "4",
-            "--logs",
-            str(tmp_path / "logs"),
+            capsys, "--link", url, "telemetry", "--seconds", "4", "--logs", str(tmp_path / "logs")
         )
-    finally:
-        proc.kill()
-        proc.wait(5)
     assert code == 1 and "LINK LOST" in out
     assert Path(out.strip().splitlines()[-1]).exists()
 
@@ -287,27 +226,10 @@ def test_follow_progress_is_one_line_rewritten_on_a_terminal(tmp_path):
     import os
     import pty
     import subprocess
-    import sys
 
     master, slave = pty.openpty()
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "uav",
-            "--link",
-            "sim://?state=airborne",
-            "--logs",
-            str(tmp_path),
-            "follow",
-            "--leader",
-            "1",
-            "--follower",
-            "2",
-            "--duration",
-            "6",
-        ],
+        [*GCS, *follow_args("sim://?state=airborne", tmp_path, 6)],
         stdout=slave,
         stderr=slave,
         env={**os.environ, "PYTHONPATH": os.getcwd()},

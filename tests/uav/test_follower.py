@@ -13,6 +13,7 @@ from drivers.commbox.packets import PT, Mode
 from gcs.logbook import read_log
 from gcs.uav.follow import rms, start_formation
 from gcs.uav.station import UavStation
+from tests.uav.processes import ENV, GCS, follow_args
 
 PARAMS = FollowerParams(behind=30, right=-20, above=10)
 SIDES = pytest.mark.parametrize("right", [-20.0, 20.0], ids=["left", "right"])
@@ -214,10 +215,8 @@ def test_failsafes_act_and_raise_status_bit(name, setup, mode, tmp_path):
 
 
 def test_killed_station_leaves_complete_logs_and_aircraft_failsafe(served_world, tmp_path):
-    import os
     import signal
     import subprocess
-    import sys
     import time
 
     from sim.uav.link import prepare
@@ -228,29 +227,11 @@ def test_killed_station_leaves_complete_logs_and_aircraft_failsafe(served_world,
     ep = srv.endpoints[0]
     logs = tmp_path / "logs"
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "uav",
-            "--link",
-            ep,
-            "--logs",
-            str(logs),
-            "follow",
-            "--leader",
-            "1",
-            "--follower",
-            "2",
-            "--duration",
-            "120",
-            "--comm-timeout",
-            "3",
-        ],
+        [*GCS, *follow_args(ep, logs, 120, "--comm-timeout", "3")],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": os.getcwd()},
+        env=ENV,
     )
     try:
         deadline = time.monotonic() + 30

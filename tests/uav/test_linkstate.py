@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import threading
-import time
 
 import pytest
 
 from gcs.uav.station import UavStation
+from tests.uav.processes import commbox_sim
 
 
 def _link_events(st):
@@ -71,27 +68,9 @@ def test_polling_does_not_wait_behind_a_log_write(tmp_path):
 
 
 @pytest.fixture
-def sim_process(tmp_path):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "sim", "--aircraft", "2", "--commbox-port", "22411"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": os.getcwd()},
-    )
-    deadline = time.monotonic() + 20
-    import socket
-
-    while time.monotonic() < deadline:
-        try:
-            socket.create_connection(("127.0.0.1", 22411), 0.2).close()
-            break
-        except OSError:
-            time.sleep(0.1)
-    yield proc
-    if proc.poll() is None:
-        proc.kill()
-    proc.wait(5)
+def sim_process():
+    with commbox_sim(2, 22411) as (proc, _url):
+        yield proc
 
 
 def test_killed_simulator_gives_lost_link_within_threshold(sim_process, tmp_path):
