@@ -57,12 +57,40 @@ class MessageScreen(ModalScreen[None]):
         self.dismiss(None)
 
 
-class FormScreen(ModalScreen[dict | None]):
+class OkCancelScreen(ModalScreen):
+    """A dialog with OK and Cancel: OK (or Enter in a field) calls `submit`, which dismisses
+    with the result when it checks; Cancel or Esc dismisses with None."""
+
+    BINDINGS = [Binding("escape", "cancel", "Cancel")]
+
+    @staticmethod
+    def ok_cancel() -> Horizontal:
+        return Horizontal(
+            Button("OK", variant="primary", id="ok", compact=True),
+            Button("Cancel", id="cancel", compact=True),
+            classes="dialog-buttons",
+        )
+
+    def submit(self) -> None:
+        raise NotImplementedError
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        if event.button.id == "cancel":
+            self.dismiss(None)
+        else:
+            self.submit()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        self.submit()
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
+class FormScreen(OkCancelScreen):
     """A form of labelled numeric fields; returns {name: float or None} or None if cancelled.
 
     An empty field returns None (for failsafes: that threshold disabled)."""
-
-    BINDINGS = [Binding("escape", "cancel", "Cancel")]
 
     def __init__(self, title: str, fields: list[tuple[str, str, str]], allow_empty: bool = True):
         """fields: (name, label with unit, initial text)."""
@@ -78,22 +106,11 @@ class FormScreen(ModalScreen[dict | None]):
                         yield Label(label, classes="form-label")
                         yield Input(value, id=f"f-{name}", compact=True, classes="form-input")
                         yield Static("", id=f"e-{name}", classes="error")
-            with Horizontal(classes="dialog-buttons"):
-                yield Button("OK", variant="primary", id="ok", compact=True)
-                yield Button("Cancel", id="cancel", compact=True)
+            yield self.ok_cancel()
 
     def on_mount(self) -> None:
         if self.fields:
             self.query_one(f"#f-{self.fields[0][0]}", Input).focus()
-
-    def on_button_pressed(self, event: Button.Pressed) -> None:
-        if event.button.id == "cancel":
-            self.dismiss(None)
-        else:
-            self.submit()
-
-    def on_input_submitted(self, event: Input.Submitted) -> None:
-        self.submit()
 
     def submit(self) -> None:
         out: dict[str, float | None] = {}
@@ -114,14 +131,9 @@ class FormScreen(ModalScreen[dict | None]):
         if not bad:
             self.dismiss(out)
 
-    def action_cancel(self) -> None:
-        self.dismiss(None)
 
-
-class RobotsScreen(ModalScreen[list[tuple[bool, str]] | None]):
+class RobotsScreen(OkCancelScreen):
     """The robot table: robot number, enabled, link (sim://, tcp://host:port, serial://...)."""
-
-    BINDINGS = [Binding("escape", "cancel", "Cancel")]
 
     def __init__(self, rows: list[tuple[int, bool, str]]):
         super().__init__()
@@ -134,18 +146,13 @@ class RobotsScreen(ModalScreen[list[tuple[bool, str]] | None]):
                 for number, enabled, link in self.rows:
                     yield Checkbox(f"robot {number}", enabled, id=f"en-{number}", compact=True)
                     yield Input(link, id=f"link-{number}", compact=True)
-            with Horizontal(classes="dialog-buttons"):
-                yield Button("OK", variant="primary", id="ok", compact=True)
-                yield Button("Cancel", id="cancel", compact=True)
+            yield self.ok_cancel()
 
     def on_mount(self) -> None:
         if self.rows:
             self.query_one(f"#en-{self.rows[0][0]}", Checkbox).focus()
 
-    def on_button_pressed(self, event: Button.Pressed) -> None:
-        if event.button.id == "cancel":
-            self.dismiss(None)
-            return
+    def submit(self) -> None:
         out = []
         for number, _, _ in self.rows:
             enabled = self.query_one(f"#en-{number}", Checkbox).value
@@ -153,14 +160,9 @@ class RobotsScreen(ModalScreen[list[tuple[bool, str]] | None]):
             out.append((enabled, link))
         self.dismiss(out)
 
-    def action_cancel(self) -> None:
-        self.dismiss(None)
 
-
-class WorldScreen(ModalScreen):
+class WorldScreen(OkCancelScreen):
     """The simulated world of the next run: arena WxH or none, obstacle boxes, ghost mode."""
-
-    BINDINGS = [Binding("escape", "cancel", "Cancel")]
 
     def __init__(self, world):
         super().__init__()
@@ -178,21 +180,10 @@ class WorldScreen(ModalScreen):
                 yield Input(boxes, id="w-obstacles", compact=True)
             yield Checkbox("ghost: robots pass through each other", self.world.ghost, id="w-ghost")
             yield Static("", id="w-error", classes="error")
-            with Horizontal(classes="dialog-buttons"):
-                yield Button("OK", variant="primary", id="ok", compact=True)
-                yield Button("Cancel", id="cancel", compact=True)
+            yield self.ok_cancel()
 
     def on_mount(self) -> None:
         self.query_one("#w-arena", Input).focus()
-
-    def on_button_pressed(self, event: Button.Pressed) -> None:
-        if event.button.id == "cancel":
-            self.dismiss(None)
-        else:
-            self.submit()
-
-    def on_input_submitted(self, event: Input.Submitted) -> None:
-        self.submit()
 
     def submit(self) -> None:
         from gcs.tui.model import parse_world
@@ -207,6 +198,3 @@ class WorldScreen(ModalScreen):
             self.query_one("#w-error", Static).update(str(exc))
             return
         self.dismiss(world)
-
-    def action_cancel(self) -> None:
-        self.dismiss(None)
