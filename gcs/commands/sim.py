@@ -85,6 +85,13 @@ def register(subparsers) -> None:
         "(system id = address; same faults as the CommBox; default: none)",
     )
     p.add_argument(
+        "--truth-log",
+        metavar="FILE",
+        help="append what the MAVLink vehicles did (commands executed, parameters set, "
+        "missions stored, mode and arming changes) to FILE, one JSON object a line "
+        "(the ground truth of bench/bench_mavlink_station.py; default: none)",
+    )
+    p.add_argument(
         "--time-scale",
         type=common.Real(0.0, 1000.0, lo_open=True),
         default=1.0,
@@ -169,7 +176,7 @@ def serve(args: argparse.Namespace) -> int:
 
         server(
             serve_mavlink, "mavlink", n=args.aircraft, mavlink_port=args.mavlink_port,
-            host=args.host, time_scale=args.time_scale, **faults,
+            host=args.host, time_scale=args.time_scale, truth_log=args.truth_log, **faults,
         )  # fmt: skip
     if args.aircraft > 0 and (args.commbox_port is not None or args.commbox_pty):
         from sim.uav.serve import serve_aircraft

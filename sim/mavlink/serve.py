@@ -20,6 +20,7 @@ def serve_mavlink(
     delay_ms: float = 0.0,
     seed: int = 0,
     time_scale: float = 1.0,
+    truth_log: str | None = None,
     ready: Callable[[list[str]], None] | None = None,
     stop: threading.Event | None = None,
 ) -> None:
@@ -27,10 +28,18 @@ def serve_mavlink(
 
     Calls ready(["mavlink+tcp://HOST:PORT"]) once listening and runs until `stop` is set.
     The server is the CommBox one (bytes of every client into one radio, replies to all).
+    `truth_log`: a file the vehicles' ground truth is appended to (`MavWorld.write_truth`).
     """
     faults = FaultConfig(loss=loss, duplicate=duplicate, corrupt=corrupt, delay_ms=delay_ms)
-    world = MavWorld(n, faults=faults, seed=seed)
-    server = CommBoxServer(world, commbox_port=mavlink_port, host=host, time_scale=time_scale)  # type: ignore[arg-type]
-    if ready is not None:
-        ready([f"mavlink+tcp://{host}:{server.port}"])
-    server.serve(stop)
+    world = MavWorld(n, faults=faults, seed=seed, time_scale=time_scale)
+    truth = open(truth_log, "a", encoding="ascii") if truth_log else None  # noqa: SIM115
+    try:
+        if truth is not None:
+            world.write_truth(truth)
+        server = CommBoxServer(world, commbox_port=mavlink_port, host=host, time_scale=time_scale)  # type: ignore[arg-type]
+        if ready is not None:
+            ready([f"mavlink+tcp://{host}:{server.port}"])
+        server.serve(stop)
+    finally:
+        if truth is not None:
+            truth.close()

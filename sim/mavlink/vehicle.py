@@ -6,9 +6,17 @@ state. ArduPlane's mode numbers, mission item 0 = home, COMMAND_ACK for every co
 PARAM_VALUE echoing every PARAM_SET, the mission protocol driven by the vehicle on upload.
 
 One thing a real ArduPilot does not do: a COMMAND_LONG resent with `confirmation` > 0 (or a
-COMMAND_INT repeated within 10 s) with the same parameters as the last of that command from
-that source is answered from the cached ACK and not executed again (the vehicle-side half of
-"no duplicated commands").
+COMMAND_INT repeated) with the same parameters as the last of that command from that source,
+within 10 s of the previous send of it (`repeat_window`, scaled with `gcs sim --time-scale`)
+and while nothing its outcome depends on has changed (mode, arming, home, pressure, mission)
+is answered from the cached ACK and not executed again (the vehicle-side half of "no
+duplicated commands"; every `gcs uav` process is the same source, so a resend after a lost
+first send must not be taken for a repeat of another process's command).
+
+Ground truth: with `truth` set (a callable taking one dict), the vehicle reports what it did —
+every command executed (not the reads: REQUEST_MESSAGE, GET_HOME_POSITION), every command
+answered from the cached ACK instead, every parameter set, every mission stored, and every
+change of mode or arming — as `gcs sim --truth-log FILE` writes them (one JSON object a line).
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pymavlink import mavutil
@@ -34,6 +43,8 @@ ITEM_REREQUEST = 0.25  # s, the mission protocol's item timeout
 UPLOAD_CANCEL = 8.0  # s without an item: ArduPilot cancels the upload
 RC_OVERRIDE_TIME = 3.0  # s, ArduPilot's default override timeout
 DEDUP_WINDOW = 64
+REPEAT_WINDOW = 10.0
+"""s (of the station's clock) a resent command may follow the previous send of it."""
 MAX_ITEMS = 700
 
 PARAMS: dict[str, float] = {
@@ -82,6 +93,12 @@ DATA_STREAMS = {
     mav.MAV_DATA_STREAM_EXTRA1: (mav.MAVLINK_MSG_ID_ATTITUDE,),
     mav.MAV_DATA_STREAM_EXTRA2: (mav.MAVLINK_MSG_ID_VFR_HUD,),
 }
+READS = {
+    mav.MAV_CMD_REQUEST_MESSAGE,
+    mav.MAV_CMD_GET_HOME_POSITION,
+    mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+}
+"""Commands that only read (not in the ground-truth log)."""
 NAV_COMMANDS = {
     mav.MAV_CMD_NAV_WAYPOINT,
     mav.MAV_CMD_NAV_LOITER_UNLIM,
@@ -136,13 +153,19 @@ class MavVehicle:
         self.streams: dict[int, list[float]] = {mav.MAVLINK_MSG_ID_HEARTBEAT: [1.0, 0.0]}
         self._seen: OrderedDict = OrderedDict()
         self._last: dict[tuple, tuple] = {}
-        """(source, command) -> ((params, frame), time, ACK, reply) of the last executed."""
+        """(source, command) -> ((params, frame), time of its last send, ACK, reply, outcome
+        state) of the last executed."""
+        self.repeat_window = REPEAT_WINDOW
+        """Simulated seconds after a command's last send that a resend counts as one of it."""
         self._rx: dict | None = None
         self._done_upload: tuple | None = None
         self._rc_time = -1.0
         self._ap_events = 0
         self._item_origin = (0.0, 0.0)
         self._boot = 0.0
+        self.truth: Callable[[dict], None] | None = None
+        """Called with each ground-truth record (see the module docstring), or None."""
+        self._noted_state: tuple[int, bool] = (self.custom_mode, self.armed)
 
     # --- output --------------------------------------------------------------------------
     def _send(self, msg) -> None:
@@ -155,6 +178,19 @@ class MavVehicle:
     def text(self, now: float, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         self.statustexts.append((now, text))
         self._send(self.mav.statustext_encode(severity, text[:50].encode()))
+
+    # --- ground truth --------------------------------------------------------------------
+    def note(self, now: float, kind: str, **fields) -> None:
+        """One ground-truth record; kind "state" only when the mode or arming changed."""
+        if self.truth is None:
+            return
+        state = (self.custom_mode, self.armed)
+        if kind == "state":
+            if state == self._noted_state:
+                return
+            self._noted_state = state
+            fields = {"mode": self.custom_mode, "armed": self.armed}
+        self.truth({"t": round(now, 3), "sys": self.sysid, "kind": kind, **fields})
 
     # --- input ---------------------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> list[bytes]:
@@ -191,6 +227,8 @@ class MavVehicle:
             self._command_msg(m, src, now)
         elif t == "SET_MODE":
             result = self._set_plane_mode(int(m.custom_mode), now)
+            self.note(now, "set_mode", mode=int(m.custom_mode), result=result)
+            self.note(now, "state")
             self._ack(mav.MAVLINK_MSG_ID_SET_MODE, result, src)
         elif t == "PARAM_REQUEST_LIST":
             for i, name in enumerate(self.params):
@@ -205,6 +243,7 @@ class MavVehicle:
         elif t == "PARAM_SET":
             if m.param_id in self.params:  # ArduPilot ignores unknown names: no PARAM_VALUE
                 self.params[m.param_id] = float(m.param_value)
+                self.note(now, "param", name=m.param_id, value=float(m.param_value))
                 self._param_changed(m.param_id, now)
                 self._param_value(m.param_id)
         elif t == "RC_CHANNELS_OVERRIDE":
@@ -230,18 +269,40 @@ class MavVehicle:
             frame, confirmation = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.confirmation
         key = (src, m.command)
         last = self._last.get(key)
-        again = confirmation > 0 or (m.get_type() == "COMMAND_INT" and last and now - last[1] < 10)
-        if again and last is not None and last[0] == (params, frame):
+        again = confirmation > 0 or m.get_type() == "COMMAND_INT"
+        if (
+            again
+            and last is not None
+            and last[0] == (params, frame)
+            and now - last[1] < self.repeat_window
+            and last[4] == self._outcome_state()
+        ):
             self.retransmissions += 1
+            self._last[key] = (last[0], now, *last[2:])  # the window runs from the last send
             self._send(last[2])
             if last[3] is not None:
                 last[3]()  # a requested message: sending it again is a read
+            if m.command not in READS:
+                self.note(now, "cached", command=m.command, confirmation=confirmation)
             return
         result, after = self._command(m.command, params, frame, now)
         self.executed.append(Executed(now, m.command, params, src[0], confirmation, result))
-        self._last[key] = ((params, frame), now, self._ack(m.command, result, src), after)
+        if m.command not in READS:
+            self.note(now, "command", command=m.command, params=[round(p, 7) for p in params],
+                      confirmation=confirmation, result=result)  # fmt: skip
+        self.note(now, "state")
+        ack = self._ack(m.command, result, src)
+        self._last[key] = ((params, frame), now, ack, after, self._outcome_state())
         if after is not None:
             after()
+
+    def _outcome_state(self) -> tuple:
+        """What a command's outcome depends on: a resend is answered from the cached ACK only
+        while this is as the command left it (else another session's old ACK for the same
+        parameters, a refusal say, would answer a new command)."""
+        ap = self.ap
+        return (self.custom_mode, self.armed, ap.home_set, ap.home_latlon,
+                ap.aircraft.pressure_zeroed, len(self.mission))  # fmt: skip
 
     def _ack(self, command: int, result: int, src: tuple[int, int]):
         ack = self.mav.command_ack_encode(command, result, 0, 0, src[0], src[1])
@@ -573,6 +634,7 @@ class MavVehicle:
                 self._mission_ack(src, mav.MAV_MISSION_UNSUPPORTED, mtype)
             elif m.count == 0:
                 self.mission, self.mission_seq = [], 0
+                self.note(now, "mission", items=[])
                 self._mission_ack(src, mav.MAV_MISSION_ACCEPTED)
             elif m.count > MAX_ITEMS:
                 self._mission_ack(src, mav.MAV_MISSION_NO_SPACE)
@@ -606,6 +668,8 @@ class MavVehicle:
                 self._request_item(now)
                 return
             self.mission = rx["items"]
+            self.note(now, "mission", items=[[i.command, i.x, i.y, round(i.z, 3)]
+                                             for i in self.mission])  # fmt: skip
             self._done_upload = (src, rx["count"])
             self._rx = None
             if not 0 < self.mission_seq < len(self.mission):
@@ -634,6 +698,7 @@ class MavVehicle:
                 ))  # fmt: skip
         elif t == "MISSION_CLEAR_ALL":
             self.mission, self.mission_seq = [], 0
+            self.note(now, "mission", items=[])
             self._mission_ack(src, mav.MAV_MISSION_ACCEPTED, mtype)
         elif t == "MISSION_SET_CURRENT":
             if 0 < m.seq < len(self.mission):
@@ -697,6 +762,7 @@ class MavVehicle:
 
     def tick(self, now: float) -> list[bytes]:
         """Streams due at `now` and the upload's re-requests; returns the frames to send."""
+        self.note(now, "state")  # what the autopilot changed itself (take-off done, landed)
         rx = self._rx
         if rx is not None:
             if now - rx["last"] > UPLOAD_CANCEL:

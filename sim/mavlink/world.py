@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import json
 import math
 import threading
 from dataclasses import dataclass, field
@@ -33,6 +34,8 @@ class MavWorld:
     seed: int = 0
     home: tuple[float, float] = DEFAULT_HOME
     wind: tuple[float, float] = (0.0, 0.0)
+    time_scale: float = 1.0
+    """Simulated seconds per station second (the vehicles' resend window scales with it)."""
 
     def __post_init__(self) -> None:
         self.t = 0.0
@@ -43,6 +46,7 @@ class MavWorld:
                 home=self.home, wind=self.wind, seed=self.seed * 100 + i, n=20.0 * (i - 1)
             )
             self.vehicles[i] = MavVehicle(Autopilot(i, ac))
+            self.vehicles[i].repeat_window *= self.time_scale
         self.up_faults = FaultInjector(self.faults, self.seed, "up")
         self.down_faults = FaultInjector(self.faults, self.seed, "down")
         self._station = mav.MAVLink(None)
@@ -107,6 +111,19 @@ class MavWorld:
                         self._downlink(vehicle.tick(self.t))
                     self._next_phys += PHYS_DT
             self.t = max(self.t, t_end)
+
+    # --- ground truth --------------------------------------------------------------------
+    def write_truth(self, stream) -> None:
+        """Every vehicle's ground-truth records (`MavVehicle.note`) to `stream`, one JSON
+        object a line, flushed at once (another process reads the file as it grows)."""
+
+        def write(record: dict) -> None:
+            stream.write(json.dumps(record, separators=(",", ":")) + "\n")
+            stream.flush()
+
+        with self.lock:
+            for vehicle in self.vehicles.values():
+                vehicle.truth = write
 
     # --- inspection for tests ------------------------------------------------------------
     def position(self, sysid: int) -> tuple[float, float, float]:

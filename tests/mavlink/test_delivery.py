@@ -174,3 +174,27 @@ def test_a_poll_lost_is_asked_again_within_the_period():
     assert periods_with_a_fix >= 26
     v = lock.client.vehicles[1]
     assert 40 * 5 < v.polls_sent <= 40 * 5 * 2
+
+
+def test_a_resent_command_is_not_answered_by_an_old_refusal_of_the_same():
+    """Every `gcs uav` process is the same source (255, 190): a take-off refused before home
+    was set, then home set, then a take-off whose first send is lost. Its resend (same
+    parameters, confirmation 1) is a new command, not the old refused one again (the
+    vehicle answered it from that refusal's ACK; bench_mavlink_station.py found it)."""
+    lock = LockStep("mavlink+sim://?aircraft=1")
+    lock.step(1.0)
+    v = lock.world.vehicles[1]
+    v.ap.aircraft.zero_pressure()
+    assert lock.run(lock.client.arm(1)).ok
+    refused = lock.run(lock.client.set_mode(1, "TAKEOFF"))
+    assert refused.reason == "MAV_RESULT_DENIED: refused: take-off without GPS home"
+    lat, lon, _ = lock.world.position(1)
+    assert lock.run(lock.client.command(1, mav.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 0)).ok
+    lock.world.up_faults.cut = True  # the take-off's first send is lost
+    takeoff = lock.client.set_mode(1, "TAKEOFF")
+    while takeoff.sends < 1:
+        lock.step(0.01)
+    lock.world.up_faults.cut = False
+    lock.run(takeoff)
+    assert takeoff.ok and takeoff.sends == 2, takeoff
+    assert v.custom_mode == 13 and v.retransmissions == 0
