@@ -169,6 +169,9 @@ class MavlinkAdapter:
         self.goto: dict[int, Waypoint] = {}
         """The follower target last acknowledged per aircraft; while it stands, the station's
         NAV is ArduPlane's GUIDED (flying to it), as the Kestrel's NAV flies its go-to."""
+        self.mission_known: set[int] = set()
+        """Aircraft whose mission this station uploaded or downloaded: the list and landing
+        sequence in `waypoints` and `landing` are the aircraft's own."""
         self.rc_dest = 1
         self.rc_pwm: list[int] | None = None
         self._rc_sent = -math.inf
@@ -440,8 +443,14 @@ class MavlinkAdapter:
                 lambda: c.set_param(addr, "AIRSPEED_CRUISE", wp.airspeed),
             ])  # fmt: skip
         if wp.slot == P.WpSlot.LANDING:
-            self.landing[addr] = wp
-            return c.upload_mission(addr, self._mission(addr))
+
+            def upload() -> Op:
+                self.landing[addr] = wp
+                op = c.upload_mission(addr, self._mission(addr))
+                op.callbacks.append(lambda done: done.ok and self.mission_known.add(addr))
+                return op
+
+            return Chain("landing waypoint", [*self._learn_mission(addr), upload])
         if wp.slot == P.WpSlot.GOTO:  # the follower's target: GUIDED, one reposition at a time
             flag = mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
             op = c.command(addr, mav.MAV_CMD_DO_REPOSITION, wp.airspeed, flag, wp.radius, 0,
@@ -486,6 +495,14 @@ class MavlinkAdapter:
     def upload_waypoints(self, addr: int, wps: Sequence[Waypoint],
                          wait: Callable[[Any], None], retries: int = 20
                          ) -> tuple[bool, str]:  # fmt: skip
+        for learn in self._learn_mission(addr):  # keep the landing sequence it may have
+            op = learn()
+            wait(op)
+            if not op.ok:
+                return (
+                    False,
+                    f"aircraft {addr}'s mission not read before replacing its list: " + op.reason,
+                )
         previous = self.waypoints.get(addr)
         self.waypoints[addr] = list(wps)
         op = self.client.upload_mission(addr, self._mission(addr))
@@ -495,7 +512,59 @@ class MavlinkAdapter:
                 self.waypoints.pop(addr, None)
             else:
                 self.waypoints[addr] = previous
+        else:
+            self.mission_known.add(addr)
         return op.ok, op.reason
+
+    def _learn_mission(self, addr: int) -> list[Callable[[], Op]]:
+        """The steps that read the aircraft's mission when this station does not know it, so
+        that a mission built here (a new list, a landing sequence) keeps the rest of it: a
+        station started after another uploaded the list must not erase it by landing."""
+        if addr in self.mission_known:
+            return []
+
+        def download() -> Op:
+            op = self.client.download_mission(addr)
+
+            def learn(done: Op) -> None:
+                if done.ok:
+                    self._known_mission(addr, done.result)
+
+            op.callbacks.append(learn)
+            return op
+
+        return [download]
+
+    def _known_mission(self, addr: int, items: Sequence[MissionItem]) -> list[Waypoint]:
+        """The list and the landing sequence of a mission read from the aircraft (as
+        `_mission` builds them); remembered as this station's. Returns the list."""
+        wps: list[Waypoint] = []
+        rest = list(items[1:])
+        for item in rest:
+            if item.command != mav.MAV_CMD_NAV_WAYPOINT:
+                break  # the DO_JUMP that closes the list, or the landing sequence
+            wps.append(Waypoint(P.WpSlot.LIST, len(wps), P.WpKind.WAYPOINT, item.z, 13.0,
+                                item.x / 1e7, item.y / 1e7, item.param2 or 50.0))  # fmt: skip
+        cmds = [item.command for item in rest]
+        land = None
+        if mav.MAV_CMD_DO_LAND_START in cmds:
+            k = cmds.index(mav.MAV_CMD_DO_LAND_START)
+            seq = rest[k + 1 : k + 3]
+            if [i.command for i in seq] == [mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LAND]:
+                rally, touch = seq
+                land = Waypoint(P.WpSlot.LANDING, 0, P.WpKind.LANDING, 0.0, 12.0,
+                                touch.x / 1e7, touch.y / 1e7, rally.param2 or 50.0, 1.5,
+                                rally.z, rally.x / 1e7, rally.y / 1e7)  # fmt: skip
+        if wps:
+            self.waypoints[addr] = wps
+        else:
+            self.waypoints.pop(addr, None)
+        if land is not None:
+            self.landing[addr] = land
+        else:
+            self.landing.pop(addr, None)
+        self.mission_known.add(addr)
+        return wps
 
     def download_waypoints(self, addr: int, wait: Callable[[Any], None], retries: int = 20
                            ) -> tuple[list[Waypoint] | None, str]:  # fmt: skip
@@ -504,13 +573,7 @@ class MavlinkAdapter:
         wait(op)
         if not op.ok:
             return None, op.reason
-        wps = []
-        for item in op.result[1:]:
-            if item.command != mav.MAV_CMD_NAV_WAYPOINT:
-                break  # the DO_JUMP that closes the list, or the landing sequence
-            wps.append(Waypoint(P.WpSlot.LIST, len(wps), P.WpKind.WAYPOINT, item.z, 13.0,
-                                item.x / 1e7, item.y / 1e7, item.param2 or 50.0))  # fmt: skip
-        return wps, ""
+        return self._known_mission(addr, op.result), ""
 
     # --- RC ------------------------------------------------------------------------------
     def set_rc_destination(self, addr: int) -> Done:

@@ -14,6 +14,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from drivers.commbox.packets import Mode
+from drivers.mavlink.client import open_client
 from gcs.cli import main
 from gcs.commands.uav import read_waypoint_file
 from gcs.uav.station import TLOG_NAME, UavStation
@@ -157,3 +158,28 @@ def test_session_tlog_loads_in_mavlogdump(gcs_sim, tmp_path):
     assert out[0].startswith(time.strftime("%Y-"))  # our receive times, read back
     types = {line.split(": ", 1)[1].split()[0] for line in out}
     assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "COMMAND_ACK", "SYS_STATUS"} <= types
+
+
+def test_a_fresh_station_keeps_the_list_when_it_lands_and_the_landing_when_it_uploads(
+    gcs_sim, capsys, tmp_path
+):
+    """Each `gcs uav` a new process: the landing sequence one adds to the mission must not
+    erase the list another uploaded, nor a new list the landing sequence (bench/README.md,
+    bench_mavlink_station.py found the first)."""
+    link = gcs_sim("--time-scale", "10")
+    plan = tmp_path / "plan.txt"
+    plan.write_text(PLAN)
+    for argv in (("home",), ("upload", str(plan)), ("land",), ("upload", str(plan))):
+        code, out = gcs_uav(capsys, link, "--addr", "2", *argv, logs=tmp_path)
+        assert code == 0 or argv == ("land",), (argv, out)  # (on the ground: AUTO may refuse)
+    client = open_client(link)
+    try:
+        op = client.download_mission(2)
+        assert op.wait(60) and op.ok, op
+    finally:
+        client.close()
+    wp, land = mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LAND
+    jump, land_start = mav.MAV_CMD_DO_JUMP, mav.MAV_CMD_DO_LAND_START
+    assert [i.command for i in op.result] == [wp, wp, wp, wp, jump, land_start, wp, land]
+    got = [(round(i.x / 1e7, 6), round(i.y / 1e7, 6)) for i in op.result[1:4]]
+    assert got == [(w.lat, w.lon) for w in read_waypoint_file(plan)]
