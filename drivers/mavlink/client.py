@@ -11,7 +11,7 @@
   cannot change the outcome (`IDEMPOTENT`); any other is sent once and fails "not resent".
   After a command was resent or failed, the next of the same id waits one timeout, so that a
   late ACK of the old one is not credited to it (ACKs name only the command id); a frame
-  repeated byte for byte (a radio's duplicate) is dropped.
+  repeated byte for byte within `REPEAT_HORIZON` (a radio's duplicate) is dropped.
 - Polled telemetry: MAV_CMD_REQUEST_MESSAGE for each of `POLLED` per aircraft per period
   (2 Hz by default), asked once more half a period later for what has not arrived.
 - Every message received is counted and, with `tlog=`, written to a `.tlog`.
@@ -48,6 +48,9 @@ ITEM_TIMEOUT = 0.25
 MISSION_RETRIES = 5
 DEDUP_WINDOW = 64
 """Frames remembered to drop a radio's repeats (a sender's sequence number wraps at 256)."""
+REPEAT_HORIZON = 1.0
+"""s within which a frame received again byte for byte is a radio's repeat: later the same
+bytes are a new frame (the sequence number wrapped; a new session of the sender)."""
 POLLED = (
     mav.MAVLINK_MSG_ID_ATTITUDE,
     mav.MAVLINK_MSG_ID_VFR_HUD,
@@ -483,7 +486,7 @@ class MavlinkClient:
         self.received = 0
         self.bad_frames = 0
         self.duplicates = 0
-        self._recent: collections.OrderedDict[bytes, None] = collections.OrderedDict()
+        self._recent: collections.OrderedDict[bytes, float] = collections.OrderedDict()
         self.sent = 0
         self.tlog = TlogWriter(tlog, wall) if tlog is not None else None
         self._next_heartbeat = -math.inf
@@ -524,10 +527,11 @@ class MavlinkClient:
             self.tlog.write(msg)
         sysid = msg.get_srcSystem()
         raw = bytes(msg.get_msgbuf())
-        if raw in self._recent:  # a radio repeated the frame: same sequence number and bytes
-            self.duplicates += 1
+        if now - self._recent.get(raw, -math.inf) < REPEAT_HORIZON:
+            self.duplicates += 1  # a radio repeated the frame: same sequence number and bytes
             return
-        self._recent[raw] = None
+        self._recent.pop(raw, None)
+        self._recent[raw] = now
         if len(self._recent) > DEDUP_WINDOW:
             self._recent.popitem(last=False)
         if sysid == GCS_SYSTEM:

@@ -45,6 +45,8 @@ RC_OVERRIDE_TIME = 3.0  # s, ArduPilot's default override timeout
 DEDUP_WINDOW = 64
 REPEAT_WINDOW = 10.0
 """s (of the station's clock) a resent command may follow the previous send of it."""
+REPEAT_HORIZON = 1.0
+"""s within which a frame received again byte for byte is the radio's repeat of it."""
 MAX_ITEMS = 700
 
 PARAMS: dict[str, float] = {
@@ -156,6 +158,9 @@ class MavVehicle:
         """(source, command) -> ((params, frame), time of its last send, ACK, reply, outcome
         state) of the last executed."""
         self.repeat_window = REPEAT_WINDOW
+        self.repeat_horizon = REPEAT_HORIZON
+        """Simulated seconds a frame repeated byte for byte counts as the radio's repeat;
+        later it is a new frame (a new session's sequence numbers start again at 0)."""
         """Simulated seconds after a command's last send that a resend counts as one of it."""
         self._rx: dict | None = None
         self._done_upload: tuple | None = None
@@ -163,6 +168,7 @@ class MavVehicle:
         self._ap_events = 0
         self._item_origin = (0.0, 0.0)
         self._boot = 0.0
+        self._rx_time = 0.0
         self.truth: Callable[[dict], None] | None = None
         """Called with each ground-truth record (see the module docstring), or None."""
         self._noted_state: tuple[int, bool] = (self.custom_mode, self.armed)
@@ -198,10 +204,11 @@ class MavVehicle:
             if m.get_type() == "BAD_DATA":
                 continue
             raw = bytes(m.get_msgbuf())
-            if raw in self._seen:  # the radio repeated a frame: same sequence number and bytes
-                self.duplicates += 1
+            if now - self._seen.get(raw, -math.inf) < self.repeat_horizon:
+                self.duplicates += 1  # the radio repeated a frame: same sequence and bytes
                 continue
-            self._seen[raw] = None
+            self._seen.pop(raw, None)
+            self._seen[raw] = now
             while len(self._seen) > DEDUP_WINDOW:
                 self._seen.popitem(last=False)
             self._handle(m, now)
@@ -261,6 +268,7 @@ class MavVehicle:
 
     # --- commands ------------------------------------------------------------------------
     def _command_msg(self, m, src: tuple[int, int], now: float) -> None:
+        self._rx_time = now
         if m.get_type() == "COMMAND_INT":
             params = (m.param1, m.param2, m.param3, m.param4, m.x / 1e7, m.y / 1e7, m.z)
             frame, confirmation = m.frame, 0
@@ -378,11 +386,18 @@ class MavVehicle:
         return mav.MAV_RESULT_UNSUPPORTED, None
 
     def _request(self, msg_id: int, now: float):
-        msg = self._message(msg_id, now)
-        if msg is None:
+        """A read: the message is made when sent, so a resend answered from the cached ACK
+        reads the state of now, not that of the first send."""
+        if self._message(msg_id, now) is None:
             known = msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION
             return (mav.MAV_RESULT_FAILED if known else mav.MAV_RESULT_UNSUPPORTED), None
-        return mav.MAV_RESULT_ACCEPTED, lambda: self._send(msg)
+
+        def send() -> None:
+            msg = self._message(msg_id, self._rx_time)
+            if msg is not None:
+                self._send(msg)
+
+        return mav.MAV_RESULT_ACCEPTED, send
 
     def _set_interval(self, msg_id: int, interval: float) -> None:
         """interval s; -1 stops the stream, 0 restores the default (off but HEARTBEAT)."""

@@ -7,6 +7,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drivers.mavlink.client import MavlinkClient
 from tests.mavlink.conftest import LockStep
 
 FAULTS = "loss=0.3&duplicate=0.05&corrupt=0.01"
@@ -198,3 +199,45 @@ def test_a_resent_command_is_not_answered_by_an_old_refusal_of_the_same():
     lock.run(takeoff)
     assert takeoff.ok and takeoff.sends == 2, takeoff
     assert v.custom_mode == 13 and v.retransmissions == 0
+
+
+def test_a_new_sessions_frame_equal_to_an_old_one_is_not_a_radio_repeat():
+    """Consecutive sessions (one process or several) all send as (255, 190) and number their
+    frames from 0: a new session's read can be byte for byte an old session's. Seconds later
+    it is a new frame, not the radio's repeat; dropping it made the read time out and its
+    resend was answered from the old read, sensors and all: abs_pressure BAD right after the
+    pressure was zeroed."""
+    lock = LockStep("mavlink+sim://?aircraft=1")
+    sent: list[bytes] = []
+    write = lock.transport.write
+    lock.transport.write = lambda data: (sent.append(bytes(data)), write(data))[1]
+    lock.step(1.0)
+    old = lock.run(lock.client.request_message(1, mav.MAVLINK_MSG_ID_SYS_STATUS))
+    baro = mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    assert not old.result.onboard_control_sensors_health & baro  # not zeroed yet
+    assert lock.run(lock.client.command(1, mav.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 1)).ok
+    lock.step(2.0)
+    request = next(f for f in sent if f[7:10] == bytes([76, 0, 0]))  # COMMAND_LONG
+    new = MavlinkClient(lock.transport, clock=lambda: lock.world.t)
+    new.mav.seq = (request[4] - 1) % 256  # its heartbeat, then the very same bytes
+    lock.client = new
+    read = new.request_message(1, mav.MAVLINK_MSG_ID_SYS_STATUS)
+    lock.run(read)
+    assert sent.count(request) == 2  # the old session's frame and the new one's
+    assert read.ok and read.sends == 1, read
+    assert read.result.onboard_control_sensors_health & baro
+
+
+def test_a_read_answered_from_the_cached_ack_reads_the_state_of_now():
+    lock = LockStep("mavlink+sim://?aircraft=1&state=airborne")
+    lock.step(1.0)
+    first = lock.run(lock.client.request_message(1, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT))
+    lock.step(3.0)
+    lock.world.up_faults.cut = True  # the first send of the next read is lost: it is resent
+    again = lock.client.request_message(1, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+    while again.sends < 1:
+        lock.step(0.01)
+    lock.world.up_faults.cut = False
+    lock.run(again)
+    assert again.ok and again.sends == 2 and lock.world.vehicles[1].retransmissions == 1
+    assert again.result.time_boot_ms - first.result.time_boot_ms >= 3000
