@@ -477,13 +477,25 @@ def prepare_aircraft(
         if not r:
             return r
 
+        def climbed() -> bool:
+            t = st.telemetry(addr)
+            return t is not None and t.airborne and t.alt >= alt - 8
+
         def ready() -> bool:
             t = st.telemetry(addr)
-            if t is None or not t.airborne or t.alt < alt - 8:
+            if not climbed():
                 return False
             return math.hypot(*latlon_offset(t.lat, t.lon, la, lo)) < 65.0  # on its orbit
 
-        ok = st.wait_until(lambda: ready() or st.link_state(addr) == "lost", 180.0)
+        ok = st.wait_until(lambda: climbed() or st.link_state(addr) == "lost", 180.0)
+        if ok and not ready() and st.link_state(addr) != "lost":
+            # An autopilot that orbits where its climb ended (ArduPlane's TAKEOFF mode has no
+            # orbit point) is sent to the take-off orbit once it is up there.
+            wp = P.Waypoint(WpSlot.GOTO, 0, WpKind.LOITER, alt, 13.0, la, lo, 50.0)
+            cmd = waypoints.goto(st, addr, wp)
+            if not cmd.ok:
+                return OpResult(False, f"aircraft {addr}: take-off orbit: {cmd.reason}")
+            ok = st.wait_until(lambda: ready() or st.link_state(addr) == "lost", 180.0)
         if st.link_state(addr) == "lost":
             return OpResult(False, f"aircraft {addr}: link lost during take-off")
         if not ok:

@@ -183,3 +183,15 @@ def test_a_fresh_station_keeps_the_list_when_it_lands_and_the_landing_when_it_up
     assert [i.command for i in op.result] == [wp, wp, wp, wp, jump, land_start, wp, land]
     got = [(round(i.x / 1e7, 6), round(i.y / 1e7, 6)) for i in op.result[1:4]]
     assert got == [(w.lat, w.lon) for w in read_waypoint_file(plan)]
+
+
+def test_follow_from_the_ground_over_mavlink(capsys, tmp_path):
+    """ArduPlane's TAKEOFF mode has no orbit point: the follower, climbed out where it took
+    off, is sent to its take-off orbit 150 m south of the leader's (it waited there 180 s for
+    an orbit it would never fly, and `follow` failed, from the ground, over MAVLink)."""
+    argv = ("follow", "--leader", "1", "--follower", "2", "--duration", "20")
+    code, out = gcs_uav(capsys, "mavlink+sim://?aircraft=2", *argv, logs=tmp_path)
+    assert code == 0, out
+    assert "aircraft 2 following aircraft 1" in out
+    sep = float(re.search(r"minimum separation: ([\d.]+) m", out).group(1))
+    assert sep > 15.0
