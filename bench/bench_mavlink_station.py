@@ -373,7 +373,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=20, help="faulty seeds 1..N (default 20)")
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--time-scale", type=float, default=5.0, help="gcs sim --time-scale (5)")
-    ap.add_argument("--follow-seconds", type=float, default=30.0, help="follow --duration (30)")
+    ap.add_argument("--follow-seconds", type=float, default=20.0, help="follow --duration, station s (20)")
     ap.add_argument("--no-follow", action="store_true", help="skip the follow runs")
     ap.add_argument("--only-faults", action="store_true", help="skip the no-fault pass")
     ap.add_argument("--only-clean", action="store_true", help="only the no-fault pass")
