@@ -28,7 +28,7 @@ The failsafe step stores a 120 s loss-of-communication timeout: between two proc
 station's heartbeat stops, and at --time-scale 5 the default 10 s would be 2 s of wall clock.
 
     python bench/bench_mavlink_station.py [--seeds 20] [--time-scale 5] [--no-follow]
-        [--follow-seconds 30] [--only-faults | --only-clean]
+        [--follow-seconds 20] [--only-faults | --only-clean]
 """
 
 from __future__ import annotations
@@ -373,7 +373,9 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=20, help="faulty seeds 1..N (default 20)")
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--time-scale", type=float, default=5.0, help="gcs sim --time-scale (5)")
-    ap.add_argument("--follow-seconds", type=float, default=20.0, help="follow --duration, station s (20)")
+    ap.add_argument(
+        "--follow-seconds", type=float, default=20.0, help="follow --duration, station s (20)"
+    )
     ap.add_argument("--no-follow", action="store_true", help="skip the follow runs")
     ap.add_argument("--only-faults", action="store_true", help="skip the no-fault pass")
     ap.add_argument("--only-clean", action="store_true", help="only the no-fault pass")

@@ -410,8 +410,12 @@ class MavlinkAdapter:
             return Done(
                 f"mode {mode}", False, f"refused: mode {Mode(mode).name} has no MAVLink form"
             )
-        if mode == Mode.NAV and addr in self.goto:  # already GUIDED by the reposition
-            return self._mode_op(addr, PLANE[Mode.FOLLOW])
+        if mode == Mode.NAV and addr in self.goto:
+            # GUIDED by the reposition: the target again (setting GUIDED anew would replace
+            # it with a loiter where the aircraft is, as ArduPlane's GUIDED starts)
+            op = self._reposition(addr, self.goto[addr])
+            op.desc = "mode nav (to the go-to waypoint)"
+            return op
         self.goto.pop(addr, None)
         v = c.vehicles.get(addr)
         if mode == Mode.TAKEOFF and not (v and v.armed):
@@ -452,21 +456,25 @@ class MavlinkAdapter:
 
             return Chain("landing waypoint", [*self._learn_mission(addr), upload])
         if wp.slot == P.WpSlot.GOTO:  # the follower's target: GUIDED, one reposition at a time
-            flag = mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-            op = c.command(addr, mav.MAV_CMD_DO_REPOSITION, wp.airspeed, flag, wp.radius, 0,
-                           wp.lat, wp.lon, wp.alt,
-                           frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # fmt: skip
-            op.desc = "go-to waypoint"
-
-            def remember(done: Op) -> None:
-                v = c.vehicles.get(addr)
-                if done.ok and v is not None:
-                    self.goto[addr] = wp
-                    v.custom_mode = PLANE[Mode.FOLLOW]  # CHANGE_MODE: GUIDED once accepted
-
-            op.callbacks.append(remember)
-            return op
+            return self._reposition(addr, wp)
         return Done("waypoint", False, f"refused: waypoint slot {wp.slot} is sent as a list")
+
+    def _reposition(self, addr: int, wp: Waypoint) -> Op:
+        c = self.client
+        flag = mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+        op = c.command(addr, mav.MAV_CMD_DO_REPOSITION, wp.airspeed, flag, wp.radius, 0,
+                       wp.lat, wp.lon, wp.alt,
+                       frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # fmt: skip
+        op.desc = "go-to waypoint"
+
+        def remember(done: Op) -> None:
+            v = c.vehicles.get(addr)
+            if done.ok and v is not None:
+                self.goto[addr] = wp
+                v.custom_mode = PLANE[Mode.FOLLOW]  # CHANGE_MODE: GUIDED once accepted
+
+        op.callbacks.append(remember)
+        return op
 
     def _mission(self, addr: int) -> list[MissionItem]:
         home = self.client.latest(addr, "HOME_POSITION")

@@ -195,3 +195,23 @@ def test_follow_from_the_ground_over_mavlink(capsys, tmp_path):
     assert "aircraft 2 following aircraft 1" in out
     sep = float(re.search(r"minimum separation: ([\d.]+) m", out).group(1))
     assert sep > 15.0
+
+
+def test_nav_after_a_go_to_keeps_flying_to_it(tmp_path):
+    """The follower's NAV after its first go-to: DO_SET_MODE GUIDED again would start GUIDED
+    anew, loitering where the aircraft is (60 m circles, for a second, beside the leader: the
+    MAVLink follower's closest approach was 10-13 m against the CommBox's 17-20 m)."""
+    from drivers.commbox.packets import Waypoint, WpKind, WpSlot
+
+    st = UavStation("mavlink+sim://?aircraft=2&state=airborne", logs_dir=tmp_path, poll=[2])
+    try:
+        st.run_for(1.0)
+        lat, lon, _ = st.world.position(2)
+        wp = Waypoint(WpSlot.GOTO, 0, WpKind.WAYPOINT, 75.0, 12.0, lat + 0.003, lon, 10.0)
+        assert st.goto(2, wp).ok
+        assert st.set_mode(2, Mode.NAV).ok
+        target = st.world.vehicles[2].ap.goto_wp
+        assert (target.lat, target.lon, target.alt) == pytest.approx((wp.lat, wp.lon, 75.0))
+        assert st.world.vehicles[2].custom_mode == 15  # GUIDED
+    finally:
+        st.close()
