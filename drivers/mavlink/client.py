@@ -657,9 +657,12 @@ class MavlinkClient:
         return self.submit(UploadOp(sysid, items, self.mission_timeout,
                                     self.mission_retries))  # type: ignore[return-value]  # fmt: skip
 
-    def download_mission(self, sysid: int) -> DownloadOp:
+    def download_mission(self, sysid: int, retries: int | None = None) -> DownloadOp:
+        """`retries` per request (default the protocol's 5): a download only reads, so a
+        station may ask more often over a poor radio."""
+        tries = self.mission_retries if retries is None else max(retries, self.mission_retries)
         return self.submit(DownloadOp(sysid, self.mission_timeout, self.item_timeout,
-                                      self.mission_retries))  # type: ignore[return-value]  # fmt: skip
+                                      tries))  # type: ignore[return-value]  # fmt: skip
 
     def rc_override(self, sysid: int, channels: Sequence[int]) -> None:
         """RC_CHANNELS_OVERRIDE, µs per channel (0 releases); unacknowledged: send it often."""

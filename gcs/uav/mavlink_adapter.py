@@ -57,6 +57,8 @@ SENSORS = {
 }
 RC_RESEND = 0.5  # s between RC_CHANNELS_OVERRIDE repeats (ArduPilot drops an override after 3 s)
 BROADCAST_INTERVAL_US = 1e6 / 6  # the CommBox simulator's broadcast rate
+WHOLE_AFTER = 4
+"""Position fixes after which telemetry is reported even without SYS_STATUS or home news."""
 
 
 class Done:
@@ -176,6 +178,9 @@ class MavlinkAdapter:
         self.rc_pwm: list[int] | None = None
         self._rc_sent = -math.inf
         self._answered: dict[int, int] = {}
+        self._home_answered: set[int] = set()
+        self._whole: set[int] = set()
+        """Aircraft whose telemetry cycles are reported (`_on_message`)."""
         client.listeners.append(self._on_message)
         client.service_hooks.append(self._tick)
         client.submit_hooks.append(self._follow_op)
@@ -260,10 +265,25 @@ class MavlinkAdapter:
                 f"polls {h.polls_answered}/{h.polls_sent}")  # fmt: skip
 
     def _on_message(self, addr: int, msg, now: float) -> None:
-        """A position fix ends a telemetry cycle: std and nav from the latest of each message."""
-        if msg.get_type() != "GLOBAL_POSITION_INT":
+        """A position fix ends a telemetry cycle: std and nav from the latest of each message.
+        The first cycle waits (up to `WHOLE_AFTER` fixes) for a SYS_STATUS and an answer about
+        home (HOME_POSITION, or GET_HOME_POSITION refused: none), whose flags it would
+        otherwise report as "pressure not zeroed" and "no home" when those replies were lost."""
+        t = msg.get_type()
+        if t == "HOME_POSITION" or (
+            t == "COMMAND_ACK"
+            and msg.command == mav.MAV_CMD_GET_HOME_POSITION
+            and msg.result not in (mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_IN_PROGRESS)
+        ):
+            self._home_answered.add(addr)
+        if t != "GLOBAL_POSITION_INT":
             return
         self._answered[addr] = self._answered.get(addr, 0) + 1
+        if addr not in self._whole:
+            whole = self.client.latest(addr, "SYS_STATUS") is not None
+            if not (whole and addr in self._home_answered) and self._answered[addr] < WHOLE_AFTER:
+                return
+            self._whole.add(addr)
         std, nav = self.telemetry(addr)
         self._emit("std", addr, std, now)
         self._emit("nav", addr, nav, now)
@@ -532,7 +552,7 @@ class MavlinkAdapter:
             return []
 
         def download() -> Op:
-            op = self.client.download_mission(addr)
+            op = self.client.download_mission(addr, self.client.command_retries)
 
             def learn(done: Op) -> None:
                 if done.ok:
@@ -576,8 +596,9 @@ class MavlinkAdapter:
 
     def download_waypoints(self, addr: int, wait: Callable[[Any], None], retries: int = 20
                            ) -> tuple[list[Waypoint] | None, str]:  # fmt: skip
-        """`retries` is the CommBox's per-packet count; MAVLink keeps the protocol's 5."""
-        op = self.client.download_mission(addr)
+        """`retries`: the requests per item beyond the first (at least the protocol's 5; a
+        download only reads)."""
+        op = self.client.download_mission(addr, retries)
         wait(op)
         if not op.ok:
             return None, op.reason

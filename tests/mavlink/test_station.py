@@ -215,3 +215,29 @@ def test_nav_after_a_go_to_keeps_flying_to_it(tmp_path):
         assert st.world.vehicles[2].custom_mode == 15  # GUIDED
     finally:
         st.close()
+
+
+def test_status_waits_for_the_sys_status_a_lossy_radio_dropped(tmp_path, capsys):
+    """A fresh station's first cycle needs SYS_STATUS (pressure) and an answer about home:
+    with the first SYS_STATUS replies lost, `status` said "PRESSURE NOT ZEROED, no GPS home"
+    of an aircraft that had both (bench_mavlink_station.py at 30 % loss)."""
+    from gcs.commands.uav import _status
+
+    st = UavStation("mavlink+sim://?aircraft=1&state=ready", logs_dir=tmp_path)
+    world = st.world
+    downlink, dropped = world._downlink, []
+
+    def lossy(frames):
+        for f in frames:
+            if f[7:10] == bytes([1, 0, 0]) and len(dropped) < 2:  # SYS_STATUS
+                dropped.append(f)
+            else:
+                downlink([f])
+
+    world._downlink = lossy
+    try:
+        assert _status(st, 1) == 0
+    finally:
+        st.close()
+    out = capsys.readouterr().out
+    assert len(dropped) == 2 and "pressure zeroed, home set" in out, out
