@@ -214,7 +214,7 @@ def settle(truth: Truth) -> list[dict]:
 class Tally:
     FIELDS = ("ops", "exit0", "refused_as_expected", "failed", "lost", "duplicated",
               "misaddressed", "unexpected", "executed_not_exit0", "undone", "param_resets",
-              "cached", "status_wrong", "wrong_status")  # fmt: skip
+              "cached", "status_wrong", "wrong_status", "reason_lost", "said_else")  # fmt: skip
 
     def __init__(self) -> None:
         self.n = dict.fromkeys(self.FIELDS, 0)
@@ -238,10 +238,17 @@ def judge(t: Tally, argv, addr, code, out, want_status, said, recs, armed_before
     if other:
         t.n["misaddressed"] += len(other)
         t.notes.append(f"{where}: {op} on {addr} executed on the other aircraft: {other}")
-    if (code == 0) != (want_status == 0) or (code == want_status and said not in out):
+    lines = out.strip().splitlines() or [""]
+    if (code == 0) != (want_status == 0):
         t.n["wrong_status"] += 1
         t.notes.append(f"{where}: {op} on {addr}: exit {code}, expected {want_status}: "
-                       f"{out.strip().splitlines()[-1:] if out.strip() else ''}")  # fmt: skip
+                       f"{lines[-1]}")  # fmt: skip
+    elif said not in out and want_status != 0:
+        t.n["reason_lost"] += 1  # refused as expected; the STATUSTEXT naming why was lost
+    elif said not in out:
+        t.n["said_else"] += 1
+        t.notes.append(f"{where}: {op} on {addr}: exit 0 without {said!r}: "
+                       + " | ".join(lines[:2]))  # fmt: skip
     expected = expected_actions(argv, armed_before)
     counts = collections.Counter(action_of(r) for r in mine)
     if code != 0:
@@ -253,7 +260,7 @@ def judge(t: Tally, argv, addr, code, out, want_status, said, recs, armed_before
         t.reasons[f"{op}: {re.sub(r'[0-9.]+ s', 'N s', last)[:110]}"] += 1
         accepted = [r for r in mine if r["kind"] in ("command", "set_mode", "mission")
                     and r.get("result", 0) == 0]  # fmt: skip
-        wanted = {(a[0], a[1], a[2]) for a in expected}
+        wanted = {a if a[0] != "param" else ("param", a[1], None) for a in expected}
         took = [r for r in accepted if action_of(r) in wanted]
         arm = [r for r in took if r["command"] == C.MAV_CMD_COMPONENT_ARM_DISARM]
         if [r["params"][0] for r in arm] == [1.0, 0.0] and len(took) == 2:
@@ -390,7 +397,7 @@ def main() -> int:
                    for s in range(args.first_seed, args.first_seed + args.seeds)]  # fmt: skip
     head = ("pass", "seed", "ops", "exit0", "refused", "failed", "lost", "dup", "misaddr",
             "unexp", "exec!0", "undone", "p-reset", "cached", "st-wrong", "bad-exit",
-            "wall s")  # fmt: skip
+            "why-lost", "said-else", "wall s")  # fmt: skip
     fhead = ("follow", "exit", "acked/sent", "executed", "on leader", "twice", "min sep", "s")
     print(f"faults: loss {args.loss}, duplicate {args.duplicate}, corrupt {args.corrupt}; "
           f"time scale {args.time_scale}", flush=True)  # fmt: skip
@@ -406,7 +413,8 @@ def main() -> int:
             row = [name, seed, n["ops"], n["exit0"], n["refused_as_expected"], n["failed"],
                    n["lost"], n["duplicated"], n["misaddressed"], n["unexpected"],
                    n["executed_not_exit0"], n["undone"], n["param_resets"], n["cached"],
-                   n["status_wrong"], n["wrong_status"], f"{wall:.0f}"]  # fmt: skip
+                   n["status_wrong"], n["wrong_status"], n["reason_lost"], n["said_else"],
+                   f"{wall:.0f}"]  # fmt: skip
             line = " ".join(f"{v:>8}" for v in row)
             if not args.no_follow:
                 f = follow(faults, seed, args.time_scale, args.follow_seconds, work)
