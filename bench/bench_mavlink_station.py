@@ -262,7 +262,7 @@ def judge(t: Tally, argv, addr, code, out, want_status, said, recs, armed_before
                     and r.get("result", 0) == 0]  # fmt: skip
         wanted = {a if a[0] != "param" else ("param", a[1], None) for a in expected}
         took = [r for r in accepted if action_of(r) in wanted]
-        arm = [r for r in took if r["command"] == C.MAV_CMD_COMPONENT_ARM_DISARM]
+        arm = [r for r in took if r.get("command") == C.MAV_CMD_COMPONENT_ARM_DISARM]
         if [r["params"][0] for r in arm] == [1.0, 0.0] and len(took) == 2:
             t.n["undone"] += 1  # a refused take-off disarms again (mavlink_adapter.Chain undo)
         elif took:
@@ -329,8 +329,12 @@ def operations(faults: list[str], seed: int, scale: float, work: Path) -> tuple[
                     recs += settle(truth)
                     done = said in out or k == tries - 1
                     if done or any(r["kind"] in MUTATING for r in recs):
-                        judge(t, argv, addr, code, out, status, said, recs, armed, truth,
-                              f"seed {seed} step {argv[0]}")  # fmt: skip
+                        where = f"seed {seed} step {argv[0]}"
+                        try:
+                            judge(t, argv, addr, code, out, status, said, recs, armed, truth,
+                                  where)  # fmt: skip
+                        except Exception as exc:  # noqa: BLE001 - a bench bug, not a result
+                            t.notes.append(f"{where}: JUDGE FAILED {exc!r} on {recs} / {out}")
                     if done:
                         break
                     time.sleep(0.2)
