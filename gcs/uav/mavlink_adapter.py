@@ -153,6 +153,99 @@ class Chain:
             client.cancel(self.ops[-1], reason)
 
 
+class CheckedCommand:
+    """A command that a repeat would restart (DO_LAND_START starts the landing sequence over):
+    sent once; when its ACK does not come, the aircraft's own state, read back, tells whether
+    it was carried out (then it succeeded) or not (then it is sent again, at most `tries`
+    times). A Pending."""
+
+    def __init__(self, client: MavlinkClient, addr: int, desc: str, send: Callable[[], Op],
+                 reads: Sequence[int], carried_out: Callable[[dict], bool],
+                 tries: int) -> None:  # fmt: skip
+        self.client, self.addr, self.desc = client, addr, desc
+        self._send_op, self._reads, self._carried_out = send, list(reads), carried_out
+        self.tries = tries
+        self.sends = 0
+        self.reason = ""
+        self.reply: Any = None
+        self.state = OpState.PENDING
+        self.current: Op | None = None
+        self._event = threading.Event()
+        self._send()
+
+    def _send(self) -> None:
+        self.sends += 1
+        op = self.current = self._send_op()
+        if op.done:
+            self._sent(op)
+        else:
+            op.callbacks.append(self._sent)
+
+    def _sent(self, op: Op) -> None:
+        if self.done:
+            return
+        if op.ok:
+            self._finish(True)
+        elif op.reason.startswith("no COMMAND_ACK"):
+            self._check(0, {})
+        else:
+            self._finish(False, f"{self.desc}: {op.reason}")
+
+    def _check(self, i: int, got: dict) -> None:
+        if self.done:
+            return
+        if i < len(self._reads):
+            read = self.current = self.client.request_message(self.addr, self._reads[i])
+
+            def answered(done: Op) -> None:
+                if not done.ok:
+                    self._finish(False, f"{self.desc}: no COMMAND_ACK, and the aircraft's "
+                                        f"state could not be read: {done.reason}")  # fmt: skip
+                    return
+                got[done.result.get_type()] = done.result
+                self._check(i + 1, got)
+
+            if read.done:
+                answered(read)
+            else:
+                read.callbacks.append(answered)
+            return
+        if self._carried_out(got):
+            self.reply = got  # acknowledged by the aircraft's state
+            self._finish(True)
+        elif self.sends < self.tries:
+            self._send()  # not carried out: sending it again cannot repeat it
+        else:
+            self._finish(False, f"{self.desc}: no COMMAND_ACK from aircraft {self.addr} after "
+                                f"{self.sends} send(s), and its state shows it not carried "
+                                "out")  # fmt: skip
+
+    def _finish(self, ok: bool, reason: str = "") -> None:
+        self.state = OpState.ACKED if ok else OpState.FAILED
+        self.reason = reason
+        self._event.set()
+
+    @property
+    def done(self) -> bool:
+        return self.state != OpState.PENDING
+
+    @property
+    def ok(self) -> bool:
+        return self.state == OpState.ACKED
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self._event.wait(timeout)
+
+    def cancel(self, client: MavlinkClient, reason: str) -> None:
+        if self.done:
+            return
+        self.state = OpState.CANCELLED
+        self.reason = reason
+        self._event.set()
+        if self.current is not None and not self.current.done:
+            client.cancel(self.current, reason)
+
+
 class MavlinkAdapter:
     """`AutopilotAdapter` for ArduPlane over a `MavlinkClient`."""
 
@@ -209,7 +302,7 @@ class MavlinkAdapter:
         return None
 
     def cancel(self, pending: Any, reason: str) -> None:
-        if isinstance(pending, Chain):
+        if isinstance(pending, (Chain, CheckedCommand)):
             pending.cancel(self.client, reason)
         elif isinstance(pending, Op):
             self.client.cancel(pending, reason)
@@ -423,9 +516,21 @@ class MavlinkAdapter:
         if mode == Mode.LAND:
             if addr not in self.landing:
                 return Done("land", False, "refused: no landing waypoint")
-            op = c.command(addr, mav.MAV_CMD_DO_LAND_START)
-            op.desc = "land"
-            return op
+            items = self._mission(addr)
+            start = next(i.seq for i in items if i.command == mav.MAV_CMD_DO_LAND_START)
+
+            def send() -> Op:
+                op = c.command(addr, mav.MAV_CMD_DO_LAND_START)
+                op.desc = "land"
+                return op
+
+            def landing(got: dict) -> bool:  # AUTO, in the landing sequence
+                hb, cur = got["HEARTBEAT"], got["MISSION_CURRENT"]
+                return hb.custom_mode == PLANE[Mode.NAV] and cur.seq >= start
+
+            reads = (mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_MISSION_CURRENT)
+            return CheckedCommand(c, addr, "land", send, reads, landing,
+                                  1 + c.command_retries)  # fmt: skip
         if mode not in PLANE:
             return Done(
                 f"mode {mode}", False, f"refused: mode {Mode(mode).name} has no MAVLink form"
@@ -542,6 +647,7 @@ class MavlinkAdapter:
                 self.waypoints[addr] = previous
         else:
             self.mission_known.add(addr)
+            self.goto.pop(addr, None)  # NAV flies the new list, not an earlier go-to
         return op.ok, op.reason
 
     def _learn_mission(self, addr: int) -> list[Callable[[], Op]]:

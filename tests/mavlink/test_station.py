@@ -197,6 +197,25 @@ def test_follow_from_the_ground_over_mavlink(capsys, tmp_path):
     assert sep > 15.0
 
 
+def test_the_leader_flies_its_plan_after_its_take_off_orbit(tmp_path):
+    """The leader, too, may be sent to its take-off orbit (a go-to: GUIDED); the plan
+    uploaded after it makes NAV fly the plan (AUTO), not that go-to again (GUIDED, shown as
+    nav: the leader of a bench follow circled its orbit instead of flying its rectangle)."""
+    from drivers.commbox.packets import Waypoint, WpKind, WpSlot
+
+    st = UavStation("mavlink+sim://?aircraft=2&state=airborne", logs_dir=tmp_path, poll=[1])
+    try:
+        st.run_for(1.0)
+        lat, lon, _ = st.world.position(1)
+        orbit = Waypoint(WpSlot.GOTO, 0, WpKind.LOITER, 80.0, 13.0, lat - 0.001, lon, 50.0)
+        assert st.goto(1, orbit).ok and st.world.vehicles[1].custom_mode == 15
+        assert st.upload_waypoints(1, read_waypoint_file_text(tmp_path)).ok
+        assert st.set_mode(1, Mode.NAV).ok
+        assert st.world.vehicles[1].custom_mode == 10  # AUTO: the plan
+    finally:
+        st.close()
+
+
 def test_nav_after_a_go_to_keeps_flying_to_it(tmp_path):
     """The follower's NAV after its first go-to: DO_SET_MODE GUIDED again would start GUIDED
     anew, loitering where the aircraft is (60 m circles, for a second, beside the leader: the
@@ -241,3 +260,47 @@ def test_status_waits_for_the_sys_status_a_lossy_radio_dropped(tmp_path, capsys)
         st.close()
     out = capsys.readouterr().out
     assert len(dropped) == 2 and "pressure zeroed, home set" in out, out
+
+
+def _land_start_frames(frames, msg_id: int, at: int) -> bool:
+    return any(f[7:10] == bytes([msg_id, 0, 0]) and f[at : at + 2] == bytes([189, 0])
+               for f in frames)  # fmt: skip
+
+
+@pytest.mark.parametrize("lost", ["ack", "command"])
+def test_land_is_checked_not_repeated_when_its_ack_is_lost(tmp_path, lost):
+    """DO_LAND_START is never resent blindly (a repeat restarts the landing sequence): when
+    its ACK does not come, the aircraft's mode and current item say whether it is landing
+    (ack lost: success, executed once) or not (command lost: sent again). At 30 % loss half
+    the landings failed with "not resent" (bench_mavlink_station.py), some of them landing."""
+    st = UavStation("mavlink+sim://?aircraft=1&state=airborne", logs_dir=tmp_path, poll=[1])
+    world, dropped = st.world, []
+    if lost == "ack":
+        downlink = world._downlink
+
+        def lossy(frames):
+            if not dropped and _land_start_frames(frames, 77, 10):  # its COMMAND_ACK
+                dropped.append(frames)
+                frames = [f for f in frames if not _land_start_frames([f], 77, 10)]
+            downlink(frames)
+
+        world._downlink = lossy
+    else:
+        write = world.station_write
+
+        def lossy(data: bytes):
+            if not dropped and _land_start_frames([data], 76, 38):  # the COMMAND_LONG
+                dropped.append(data)
+                return
+            write(data)
+
+        world.station_write = lossy
+    try:
+        assert st.upload_waypoints(1, read_waypoint_file_text(tmp_path)).ok
+        r = st.land(1)
+        assert r.ok, r.message
+    finally:
+        st.close()
+    v = world.vehicles[1]
+    assert dropped and [e.command for e in v.executed].count(mav.MAV_CMD_DO_LAND_START) == 1
+    assert v.custom_mode == 10 and v.mission[v.mission_seq].command != mav.MAV_CMD_DO_JUMP
