@@ -57,6 +57,8 @@ SENSORS = {
 }
 RC_RESEND = 0.5  # s between RC_CHANNELS_OVERRIDE repeats (ArduPilot drops an override after 3 s)
 BROADCAST_INTERVAL_US = 1e6 / 6  # the CommBox simulator's broadcast rate
+WHOLE_AFTER = 4
+"""Position fixes after which telemetry is reported even without SYS_STATUS or home news."""
 
 
 class Done:
@@ -151,6 +153,99 @@ class Chain:
             client.cancel(self.ops[-1], reason)
 
 
+class CheckedCommand:
+    """A command that a repeat would restart (DO_LAND_START starts the landing sequence over):
+    sent once; when its ACK does not come, the aircraft's own state, read back, tells whether
+    it was carried out (then it succeeded) or not (then it is sent again, at most `tries`
+    times). A Pending."""
+
+    def __init__(self, client: MavlinkClient, addr: int, desc: str, send: Callable[[], Op],
+                 reads: Sequence[int], carried_out: Callable[[dict], bool],
+                 tries: int) -> None:  # fmt: skip
+        self.client, self.addr, self.desc = client, addr, desc
+        self._send_op, self._reads, self._carried_out = send, list(reads), carried_out
+        self.tries = tries
+        self.sends = 0
+        self.reason = ""
+        self.reply: Any = None
+        self.state = OpState.PENDING
+        self.current: Op | None = None
+        self._event = threading.Event()
+        self._send()
+
+    def _send(self) -> None:
+        self.sends += 1
+        op = self.current = self._send_op()
+        if op.done:
+            self._sent(op)
+        else:
+            op.callbacks.append(self._sent)
+
+    def _sent(self, op: Op) -> None:
+        if self.done:
+            return
+        if op.ok:
+            self._finish(True)
+        elif op.reason.startswith("no COMMAND_ACK"):
+            self._check(0, {})
+        else:
+            self._finish(False, f"{self.desc}: {op.reason}")
+
+    def _check(self, i: int, got: dict) -> None:
+        if self.done:
+            return
+        if i < len(self._reads):
+            read = self.current = self.client.request_message(self.addr, self._reads[i])
+
+            def answered(done: Op) -> None:
+                if not done.ok:
+                    self._finish(False, f"{self.desc}: no COMMAND_ACK, and the aircraft's "
+                                        f"state could not be read: {done.reason}")  # fmt: skip
+                    return
+                got[done.result.get_type()] = done.result
+                self._check(i + 1, got)
+
+            if read.done:
+                answered(read)
+            else:
+                read.callbacks.append(answered)
+            return
+        if self._carried_out(got):
+            self.reply = got  # acknowledged by the aircraft's state
+            self._finish(True)
+        elif self.sends < self.tries:
+            self._send()  # not carried out: sending it again cannot repeat it
+        else:
+            self._finish(False, f"{self.desc}: no COMMAND_ACK from aircraft {self.addr} after "
+                                f"{self.sends} send(s), and its state shows it not carried "
+                                "out")  # fmt: skip
+
+    def _finish(self, ok: bool, reason: str = "") -> None:
+        self.state = OpState.ACKED if ok else OpState.FAILED
+        self.reason = reason
+        self._event.set()
+
+    @property
+    def done(self) -> bool:
+        return self.state != OpState.PENDING
+
+    @property
+    def ok(self) -> bool:
+        return self.state == OpState.ACKED
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self._event.wait(timeout)
+
+    def cancel(self, client: MavlinkClient, reason: str) -> None:
+        if self.done:
+            return
+        self.state = OpState.CANCELLED
+        self.reason = reason
+        self._event.set()
+        if self.current is not None and not self.current.done:
+            client.cancel(self.current, reason)
+
+
 class MavlinkAdapter:
     """`AutopilotAdapter` for ArduPlane over a `MavlinkClient`."""
 
@@ -169,10 +264,16 @@ class MavlinkAdapter:
         self.goto: dict[int, Waypoint] = {}
         """The follower target last acknowledged per aircraft; while it stands, the station's
         NAV is ArduPlane's GUIDED (flying to it), as the Kestrel's NAV flies its go-to."""
+        self.mission_known: set[int] = set()
+        """Aircraft whose mission this station uploaded or downloaded: the list and landing
+        sequence in `waypoints` and `landing` are the aircraft's own."""
         self.rc_dest = 1
         self.rc_pwm: list[int] | None = None
         self._rc_sent = -math.inf
         self._answered: dict[int, int] = {}
+        self._home_answered: set[int] = set()
+        self._whole: set[int] = set()
+        """Aircraft whose telemetry cycles are reported (`_on_message`)."""
         client.listeners.append(self._on_message)
         client.service_hooks.append(self._tick)
         client.submit_hooks.append(self._follow_op)
@@ -201,7 +302,7 @@ class MavlinkAdapter:
         return None
 
     def cancel(self, pending: Any, reason: str) -> None:
-        if isinstance(pending, Chain):
+        if isinstance(pending, (Chain, CheckedCommand)):
             pending.cancel(self.client, reason)
         elif isinstance(pending, Op):
             self.client.cancel(pending, reason)
@@ -257,10 +358,25 @@ class MavlinkAdapter:
                 f"polls {h.polls_answered}/{h.polls_sent}")  # fmt: skip
 
     def _on_message(self, addr: int, msg, now: float) -> None:
-        """A position fix ends a telemetry cycle: std and nav from the latest of each message."""
-        if msg.get_type() != "GLOBAL_POSITION_INT":
+        """A position fix ends a telemetry cycle: std and nav from the latest of each message.
+        The first cycle waits (up to `WHOLE_AFTER` fixes) for a SYS_STATUS and an answer about
+        home (HOME_POSITION, or GET_HOME_POSITION refused: none), whose flags it would
+        otherwise report as "pressure not zeroed" and "no home" when those replies were lost."""
+        t = msg.get_type()
+        if t == "HOME_POSITION" or (
+            t == "COMMAND_ACK"
+            and msg.command == mav.MAV_CMD_GET_HOME_POSITION
+            and msg.result not in (mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_IN_PROGRESS)
+        ):
+            self._home_answered.add(addr)
+        if t != "GLOBAL_POSITION_INT":
             return
         self._answered[addr] = self._answered.get(addr, 0) + 1
+        if addr not in self._whole:
+            whole = self.client.latest(addr, "SYS_STATUS") is not None
+            if not (whole and addr in self._home_answered) and self._answered[addr] < WHOLE_AFTER:
+                return
+            self._whole.add(addr)
         std, nav = self.telemetry(addr)
         self._emit("std", addr, std, now)
         self._emit("nav", addr, nav, now)
@@ -400,15 +516,31 @@ class MavlinkAdapter:
         if mode == Mode.LAND:
             if addr not in self.landing:
                 return Done("land", False, "refused: no landing waypoint")
-            op = c.command(addr, mav.MAV_CMD_DO_LAND_START)
-            op.desc = "land"
-            return op
+            items = self._mission(addr)
+            start = next(i.seq for i in items if i.command == mav.MAV_CMD_DO_LAND_START)
+
+            def send() -> Op:
+                op = c.command(addr, mav.MAV_CMD_DO_LAND_START)
+                op.desc = "land"
+                return op
+
+            def landing(got: dict) -> bool:  # AUTO, in the landing sequence
+                hb, cur = got["HEARTBEAT"], got["MISSION_CURRENT"]
+                return hb.custom_mode == PLANE[Mode.NAV] and cur.seq >= start
+
+            reads = (mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_MISSION_CURRENT)
+            return CheckedCommand(c, addr, "land", send, reads, landing,
+                                  1 + c.command_retries)  # fmt: skip
         if mode not in PLANE:
             return Done(
                 f"mode {mode}", False, f"refused: mode {Mode(mode).name} has no MAVLink form"
             )
-        if mode == Mode.NAV and addr in self.goto:  # already GUIDED by the reposition
-            return self._mode_op(addr, PLANE[Mode.FOLLOW])
+        if mode == Mode.NAV and addr in self.goto:
+            # GUIDED by the reposition: the target again (setting GUIDED anew would replace
+            # it with a loiter where the aircraft is, as ArduPlane's GUIDED starts)
+            op = self._reposition(addr, self.goto[addr])
+            op.desc = "mode nav (to the go-to waypoint)"
+            return op
         self.goto.pop(addr, None)
         v = c.vehicles.get(addr)
         if mode == Mode.TAKEOFF and not (v and v.armed):
@@ -440,24 +572,34 @@ class MavlinkAdapter:
                 lambda: c.set_param(addr, "AIRSPEED_CRUISE", wp.airspeed),
             ])  # fmt: skip
         if wp.slot == P.WpSlot.LANDING:
-            self.landing[addr] = wp
-            return c.upload_mission(addr, self._mission(addr))
+
+            def upload() -> Op:
+                self.landing[addr] = wp
+                op = c.upload_mission(addr, self._mission(addr))
+                op.callbacks.append(lambda done: done.ok and self.mission_known.add(addr))
+                return op
+
+            return Chain("landing waypoint", [*self._learn_mission(addr), upload])
         if wp.slot == P.WpSlot.GOTO:  # the follower's target: GUIDED, one reposition at a time
-            flag = mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-            op = c.command(addr, mav.MAV_CMD_DO_REPOSITION, wp.airspeed, flag, wp.radius, 0,
-                           wp.lat, wp.lon, wp.alt,
-                           frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # fmt: skip
-            op.desc = "go-to waypoint"
-
-            def remember(done: Op) -> None:
-                v = c.vehicles.get(addr)
-                if done.ok and v is not None:
-                    self.goto[addr] = wp
-                    v.custom_mode = PLANE[Mode.FOLLOW]  # CHANGE_MODE: GUIDED once accepted
-
-            op.callbacks.append(remember)
-            return op
+            return self._reposition(addr, wp)
         return Done("waypoint", False, f"refused: waypoint slot {wp.slot} is sent as a list")
+
+    def _reposition(self, addr: int, wp: Waypoint) -> Op:
+        c = self.client
+        flag = mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+        op = c.command(addr, mav.MAV_CMD_DO_REPOSITION, wp.airspeed, flag, wp.radius, 0,
+                       wp.lat, wp.lon, wp.alt,
+                       frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # fmt: skip
+        op.desc = "go-to waypoint"
+
+        def remember(done: Op) -> None:
+            v = c.vehicles.get(addr)
+            if done.ok and v is not None:
+                self.goto[addr] = wp
+                v.custom_mode = PLANE[Mode.FOLLOW]  # CHANGE_MODE: GUIDED once accepted
+
+        op.callbacks.append(remember)
+        return op
 
     def _mission(self, addr: int) -> list[MissionItem]:
         home = self.client.latest(addr, "HOME_POSITION")
@@ -486,6 +628,14 @@ class MavlinkAdapter:
     def upload_waypoints(self, addr: int, wps: Sequence[Waypoint],
                          wait: Callable[[Any], None], retries: int = 20
                          ) -> tuple[bool, str]:  # fmt: skip
+        for learn in self._learn_mission(addr):  # keep the landing sequence it may have
+            op = learn()
+            wait(op)
+            if not op.ok:
+                return (
+                    False,
+                    f"aircraft {addr}'s mission not read before replacing its list: " + op.reason,
+                )
         previous = self.waypoints.get(addr)
         self.waypoints[addr] = list(wps)
         op = self.client.upload_mission(addr, self._mission(addr))
@@ -495,22 +645,70 @@ class MavlinkAdapter:
                 self.waypoints.pop(addr, None)
             else:
                 self.waypoints[addr] = previous
+        else:
+            self.mission_known.add(addr)
+            self.goto.pop(addr, None)  # NAV flies the new list, not an earlier go-to
         return op.ok, op.reason
 
-    def download_waypoints(self, addr: int, wait: Callable[[Any], None], retries: int = 20
-                           ) -> tuple[list[Waypoint] | None, str]:  # fmt: skip
-        """`retries` is the CommBox's per-packet count; MAVLink keeps the protocol's 5."""
-        op = self.client.download_mission(addr)
-        wait(op)
-        if not op.ok:
-            return None, op.reason
-        wps = []
-        for item in op.result[1:]:
+    def _learn_mission(self, addr: int) -> list[Callable[[], Op]]:
+        """The steps that read the aircraft's mission when this station does not know it, so
+        that a mission built here (a new list, a landing sequence) keeps the rest of it: a
+        station started after another uploaded the list must not erase it by landing."""
+        if addr in self.mission_known:
+            return []
+
+        def download() -> Op:
+            op = self.client.download_mission(addr, self.client.command_retries)
+
+            def learn(done: Op) -> None:
+                if done.ok:
+                    self._known_mission(addr, done.result)
+
+            op.callbacks.append(learn)
+            return op
+
+        return [download]
+
+    def _known_mission(self, addr: int, items: Sequence[MissionItem]) -> list[Waypoint]:
+        """The list and the landing sequence of a mission read from the aircraft (as
+        `_mission` builds them); remembered as this station's. Returns the list."""
+        wps: list[Waypoint] = []
+        rest = list(items[1:])
+        for item in rest:
             if item.command != mav.MAV_CMD_NAV_WAYPOINT:
                 break  # the DO_JUMP that closes the list, or the landing sequence
             wps.append(Waypoint(P.WpSlot.LIST, len(wps), P.WpKind.WAYPOINT, item.z, 13.0,
                                 item.x / 1e7, item.y / 1e7, item.param2 or 50.0))  # fmt: skip
-        return wps, ""
+        cmds = [item.command for item in rest]
+        land = None
+        if mav.MAV_CMD_DO_LAND_START in cmds:
+            k = cmds.index(mav.MAV_CMD_DO_LAND_START)
+            seq = rest[k + 1 : k + 3]
+            if [i.command for i in seq] == [mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LAND]:
+                rally, touch = seq
+                land = Waypoint(P.WpSlot.LANDING, 0, P.WpKind.LANDING, 0.0, 12.0,
+                                touch.x / 1e7, touch.y / 1e7, rally.param2 or 50.0, 1.5,
+                                rally.z, rally.x / 1e7, rally.y / 1e7)  # fmt: skip
+        if wps:
+            self.waypoints[addr] = wps
+        else:
+            self.waypoints.pop(addr, None)
+        if land is not None:
+            self.landing[addr] = land
+        else:
+            self.landing.pop(addr, None)
+        self.mission_known.add(addr)
+        return wps
+
+    def download_waypoints(self, addr: int, wait: Callable[[Any], None], retries: int = 20
+                           ) -> tuple[list[Waypoint] | None, str]:  # fmt: skip
+        """`retries`: the requests per item beyond the first (at least the protocol's 5; a
+        download only reads)."""
+        op = self.client.download_mission(addr, retries)
+        wait(op)
+        if not op.ok:
+            return None, op.reason
+        return self._known_mission(addr, op.result), ""
 
     # --- RC ------------------------------------------------------------------------------
     def set_rc_destination(self, addr: int) -> Done:

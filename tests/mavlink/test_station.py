@@ -14,6 +14,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from drivers.commbox.packets import Mode
+from drivers.mavlink.client import open_client
 from gcs.cli import main
 from gcs.commands.uav import read_waypoint_file
 from gcs.uav.station import TLOG_NAME, UavStation
@@ -157,3 +158,149 @@ def test_session_tlog_loads_in_mavlogdump(gcs_sim, tmp_path):
     assert out[0].startswith(time.strftime("%Y-"))  # our receive times, read back
     types = {line.split(": ", 1)[1].split()[0] for line in out}
     assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "COMMAND_ACK", "SYS_STATUS"} <= types
+
+
+def test_a_fresh_station_keeps_the_list_when_it_lands_and_the_landing_when_it_uploads(
+    gcs_sim, capsys, tmp_path
+):
+    """Each `gcs uav` a new process: the landing sequence one adds to the mission must not
+    erase the list another uploaded, nor a new list the landing sequence (bench/README.md,
+    bench_mavlink_station.py found the first)."""
+    link = gcs_sim("--time-scale", "10")
+    plan = tmp_path / "plan.txt"
+    plan.write_text(PLAN)
+    for argv in (("home",), ("upload", str(plan)), ("land",), ("upload", str(plan))):
+        code, out = gcs_uav(capsys, link, "--addr", "2", *argv, logs=tmp_path)
+        assert code == 0 or argv == ("land",), (argv, out)  # (on the ground: AUTO may refuse)
+    client = open_client(link)
+    try:
+        op = client.download_mission(2)
+        assert op.wait(60) and op.ok, op
+    finally:
+        client.close()
+    wp, land = mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LAND
+    jump, land_start = mav.MAV_CMD_DO_JUMP, mav.MAV_CMD_DO_LAND_START
+    assert [i.command for i in op.result] == [wp, wp, wp, wp, jump, land_start, wp, land]
+    got = [(round(i.x / 1e7, 6), round(i.y / 1e7, 6)) for i in op.result[1:4]]
+    assert got == [(w.lat, w.lon) for w in read_waypoint_file(plan)]
+
+
+def test_follow_from_the_ground_over_mavlink(capsys, tmp_path):
+    """ArduPlane's TAKEOFF mode has no orbit point: the follower, climbed out where it took
+    off, is sent to its take-off orbit 150 m south of the leader's (it waited there 180 s for
+    an orbit it would never fly, and `follow` failed, from the ground, over MAVLink)."""
+    argv = ("follow", "--leader", "1", "--follower", "2", "--duration", "20")
+    code, out = gcs_uav(capsys, "mavlink+sim://?aircraft=2", *argv, logs=tmp_path)
+    assert code == 0, out
+    assert "aircraft 2 following aircraft 1" in out
+    sep = float(re.search(r"minimum separation: ([\d.]+) m", out).group(1))
+    assert sep > 15.0
+
+
+def test_the_leader_flies_its_plan_after_its_take_off_orbit(tmp_path):
+    """The leader, too, may be sent to its take-off orbit (a go-to: GUIDED); the plan
+    uploaded after it makes NAV fly the plan (AUTO), not that go-to again (GUIDED, shown as
+    nav: the leader of a bench follow circled its orbit instead of flying its rectangle)."""
+    from drivers.commbox.packets import Waypoint, WpKind, WpSlot
+
+    st = UavStation("mavlink+sim://?aircraft=2&state=airborne", logs_dir=tmp_path, poll=[1])
+    try:
+        st.run_for(1.0)
+        lat, lon, _ = st.world.position(1)
+        orbit = Waypoint(WpSlot.GOTO, 0, WpKind.LOITER, 80.0, 13.0, lat - 0.001, lon, 50.0)
+        assert st.goto(1, orbit).ok and st.world.vehicles[1].custom_mode == 15
+        assert st.upload_waypoints(1, read_waypoint_file_text(tmp_path)).ok
+        assert st.set_mode(1, Mode.NAV).ok
+        assert st.world.vehicles[1].custom_mode == 10  # AUTO: the plan
+    finally:
+        st.close()
+
+
+def test_nav_after_a_go_to_keeps_flying_to_it(tmp_path):
+    """The follower's NAV after its first go-to: DO_SET_MODE GUIDED again would start GUIDED
+    anew, loitering where the aircraft is (60 m circles, for a second, beside the leader: the
+    MAVLink follower's closest approach was 10-13 m against the CommBox's 17-20 m)."""
+    from drivers.commbox.packets import Waypoint, WpKind, WpSlot
+
+    st = UavStation("mavlink+sim://?aircraft=2&state=airborne", logs_dir=tmp_path, poll=[2])
+    try:
+        st.run_for(1.0)
+        lat, lon, _ = st.world.position(2)
+        wp = Waypoint(WpSlot.GOTO, 0, WpKind.WAYPOINT, 75.0, 12.0, lat + 0.003, lon, 10.0)
+        assert st.goto(2, wp).ok
+        assert st.set_mode(2, Mode.NAV).ok
+        target = st.world.vehicles[2].ap.goto_wp
+        assert (target.lat, target.lon, target.alt) == pytest.approx((wp.lat, wp.lon, 75.0))
+        assert st.world.vehicles[2].custom_mode == 15  # GUIDED
+    finally:
+        st.close()
+
+
+def test_status_waits_for_the_sys_status_a_lossy_radio_dropped(tmp_path, capsys):
+    """A fresh station's first cycle needs SYS_STATUS (pressure) and an answer about home:
+    with the first SYS_STATUS replies lost, `status` said "PRESSURE NOT ZEROED, no GPS home"
+    of an aircraft that had both (bench_mavlink_station.py at 30 % loss)."""
+    from gcs.commands.uav import _status
+
+    st = UavStation("mavlink+sim://?aircraft=1&state=ready", logs_dir=tmp_path)
+    world = st.world
+    downlink, dropped = world._downlink, []
+
+    def lossy(frames):
+        for f in frames:
+            if f[7:10] == bytes([1, 0, 0]) and len(dropped) < 2:  # SYS_STATUS
+                dropped.append(f)
+            else:
+                downlink([f])
+
+    world._downlink = lossy
+    try:
+        assert _status(st, 1) == 0
+    finally:
+        st.close()
+    out = capsys.readouterr().out
+    assert len(dropped) == 2 and "pressure zeroed, home set" in out, out
+
+
+def _land_start_frames(frames, msg_id: int, at: int) -> bool:
+    return any(f[7:10] == bytes([msg_id, 0, 0]) and f[at : at + 2] == bytes([189, 0])
+               for f in frames)  # fmt: skip
+
+
+@pytest.mark.parametrize("lost", ["ack", "command"])
+def test_land_is_checked_not_repeated_when_its_ack_is_lost(tmp_path, lost):
+    """DO_LAND_START is never resent blindly (a repeat restarts the landing sequence): when
+    its ACK does not come, the aircraft's mode and current item say whether it is landing
+    (ack lost: success, executed once) or not (command lost: sent again). At 30 % loss half
+    the landings failed with "not resent" (bench_mavlink_station.py), some of them landing."""
+    st = UavStation("mavlink+sim://?aircraft=1&state=airborne", logs_dir=tmp_path, poll=[1])
+    world, dropped = st.world, []
+    if lost == "ack":
+        downlink = world._downlink
+
+        def lossy(frames):
+            if not dropped and _land_start_frames(frames, 77, 10):  # its COMMAND_ACK
+                dropped.append(frames)
+                frames = [f for f in frames if not _land_start_frames([f], 77, 10)]
+            downlink(frames)
+
+        world._downlink = lossy
+    else:
+        write = world.station_write
+
+        def lossy(data: bytes):
+            if not dropped and _land_start_frames([data], 76, 38):  # the COMMAND_LONG
+                dropped.append(data)
+                return
+            write(data)
+
+        world.station_write = lossy
+    try:
+        assert st.upload_waypoints(1, read_waypoint_file_text(tmp_path)).ok
+        r = st.land(1)
+        assert r.ok, r.message
+    finally:
+        st.close()
+    v = world.vehicles[1]
+    assert dropped and [e.command for e in v.executed].count(mav.MAV_CMD_DO_LAND_START) == 1
+    assert v.custom_mode == 10 and v.mission[v.mission_seq].command != mav.MAV_CMD_DO_JUMP
