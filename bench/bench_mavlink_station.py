@@ -86,7 +86,7 @@ STEPS = [  # (argv, expected exit status, what the output says), as in tests/mav
     (("download", "{down}"), 0, "3 waypoints downloaded"),
     (("loiter",), 0, "mode loiter"),
     (("nav",), 0, "mode nav"),
-    (("rc",), 0, "RC transmitter now controls aircraft"),
+    (("rc",), 1, "rc refused: over MAVLink"),  # nothing a fresh process could set
     (("manual",), 0, "mode manual"),
     (("telemetry", "--seconds", "1.5"), 0, "telemetry: "),
     (("land",), 0, "landing"),

@@ -11,8 +11,12 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gcs.cli import UsageError
+
+if TYPE_CHECKING:
+    from gcs.uav.results import OpResult
 
 WAYPOINT_COLUMNS = ("alt", "airspeed", "lat", "lon", "radius")
 
@@ -155,7 +159,7 @@ def _operation(st, args, wps):
     if op in ("loiter", "nav", "manual"):
         return st.set_mode(a, Mode[op.upper()])
     if op == "rc":
-        return st.set_rc_destination(a)
+        return _rc(st, a)
     if op == "upload":
         return st.upload_waypoints(a, wps)
     if op == "download":
@@ -165,6 +169,21 @@ def _operation(st, args, wps):
             r.message += f" -> {args.file}"
         return r
     raise UsageError(f"unknown operation {op}")  # pragma: no cover - argparse restricts
+
+
+def _rc(st, addr: int) -> OpResult:
+    """The CommBox keeps which aircraft its transmitter drives; over MAVLink there is no modem
+    and the station's sticks last only as long as the station, so a one-shot `rc` would set
+    nothing: it is refused, saying where the sticks are."""
+    from gcs.uav.results import OpResult
+
+    if st.adapter.family == "mavlink":
+        return OpResult(
+            False,
+            f"aircraft {addr}: rc refused: over MAVLink each aircraft's transmitter is bound to "
+            "its own receiver, and the station's sticks live in the console (F3, RC panel)",
+        )
+    return st.set_rc_destination(addr)
 
 
 def _telemetry(st, args) -> int:

@@ -116,6 +116,8 @@ def set_rc_destination(core: StationCore, addr: int) -> OpResult:
     except limits.LimitError as exc:
         return core.refuse(0, "RC destination", exc)
     cmd = core.command(0, core.adapter.set_rc_destination(addr))
+    if core.adapter.family == "mavlink":  # no modem: the station's own sticks are what moves
+        return core.result(cmd, f"the station's sticks now drive aircraft {addr}")
     return core.result(cmd, f"RC transmitter now controls aircraft {addr}")
 
 

@@ -48,7 +48,7 @@ def test_every_operation_over_tcp_against_gcs_sim(gcs_sim, capsys, tmp_path):
         (("download", str(down)), 0, "3 waypoints downloaded"),
         (("loiter",), 0, "mode loiter"),
         (("nav",), 0, "mode nav"),
-        (("rc",), 0, "RC transmitter now controls aircraft 2"),
+        (("rc",), 1, "rc refused: over MAVLink"),  # the sticks live in the console
         (("manual",), 0, "mode manual"),
         (("telemetry", "--seconds", "1.5"), 0, "telemetry: "),
         (("land",), 0, "landing"),
