@@ -303,10 +303,15 @@ class ReadOp(Op):
 
 
 class UploadOp(Op):
-    """Mission upload: COUNT, then answer each request; the vehicle's ACK ends it."""
+    """Mission upload: COUNT, then answer each request; the vehicle's ACK ends it.
 
-    def __init__(self, sysid, items: Sequence[MissionItem], timeout, retries) -> None:
+    Waiting for that ACK, the last item is resent up to `ack_retries` times: the vehicle that
+    stored the list only answers it with its ACK again, so a station may ask more often over a
+    poor radio than the protocol's retries (the list stored, the upload reported failed)."""
+
+    def __init__(self, sysid, items: Sequence[MissionItem], timeout, retries, ack_retries) -> None:
         super().__init__(sysid, f"mission upload ({len(items)} items)", timeout, retries)
+        self.ack_retries = max(retries, ack_retries)
         self.items = list(items)
         self.requested = -1
         self.last_sent: tuple[int, bool] | None = None
@@ -354,7 +359,8 @@ class UploadOp(Op):
 
     def on_timeout(self, client, now) -> None:
         self.tries += 1
-        if self.tries > self.retries:
+        last = self.last_sent is not None and self.last_sent[0] == len(self.items) - 1
+        if self.tries > (self.ack_retries if last else self.retries):
             what = (
                 "no MISSION_REQUEST after MISSION_COUNT"
                 if self.last_sent is None
@@ -653,9 +659,13 @@ class MavlinkClient:
         return self.submit(ReadOp(sysid, msg_id, self.command_timeout,
                                   self.command_retries))  # type: ignore[return-value]  # fmt: skip
 
-    def upload_mission(self, sysid: int, items: Sequence[MissionItem]) -> UploadOp:
-        return self.submit(UploadOp(sysid, items, self.mission_timeout,
-                                    self.mission_retries))  # type: ignore[return-value]  # fmt: skip
+    def upload_mission(
+        self, sysid: int, items: Sequence[MissionItem], ack_retries: int = 0
+    ) -> UploadOp:
+        """`ack_retries`: resends of the last item while its ACK does not come (at least the
+        protocol's 5; see `UploadOp`)."""
+        return self.submit(UploadOp(sysid, items, self.mission_timeout, self.mission_retries,
+                                    ack_retries))  # type: ignore[return-value]  # fmt: skip
 
     def download_mission(self, sysid: int, retries: int | None = None) -> DownloadOp:
         """`retries` per request (default the protocol's 5): a download only reads, so a

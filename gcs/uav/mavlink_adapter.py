@@ -575,7 +575,7 @@ class MavlinkAdapter:
 
             def upload() -> Op:
                 self.landing[addr] = wp
-                op = c.upload_mission(addr, self._mission(addr))
+                op = c.upload_mission(addr, self._mission(addr), c.command_retries)
                 op.callbacks.append(lambda done: done.ok and self.mission_known.add(addr))
                 return op
 
@@ -638,7 +638,7 @@ class MavlinkAdapter:
                 )
         previous = self.waypoints.get(addr)
         self.waypoints[addr] = list(wps)
-        op = self.client.upload_mission(addr, self._mission(addr))
+        op = self.client.upload_mission(addr, self._mission(addr), self.client.command_retries)
         wait(op)
         if not op.ok:
             if previous is None:

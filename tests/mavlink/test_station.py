@@ -304,3 +304,34 @@ def test_land_is_checked_not_repeated_when_its_ack_is_lost(tmp_path, lost):
     v = world.vehicles[1]
     assert dropped and [e.command for e in v.executed].count(mav.MAV_CMD_DO_LAND_START) == 1
     assert v.custom_mode == 10 and v.mission[v.mission_seq].command != mav.MAV_CMD_DO_JUMP
+
+
+def test_an_upload_whose_acks_are_lost_asks_again_until_the_station_gives_up(tmp_path):
+    """The vehicle stored the list but its MISSION_ACKs were lost: the station resends the last
+    item (the vehicle only acknowledges again) as often as its --retries, not the protocol's 5
+    (bench_mavlink_station.py: 3 of 40 uploads at 30 % loss stored but reported failed)."""
+    from drivers.commbox.packets import Waypoint, WpKind, WpSlot
+
+    st = UavStation("mavlink+sim://?aircraft=1&state=ready", logs_dir=tmp_path, retries=8)
+    world = st.world
+    downlink, dropped = world._downlink, []
+
+    def lossy(frames):
+        for f in frames:
+            if f[7:10] == bytes([47, 0, 0]) and len(dropped) < 7:  # MISSION_ACK
+                dropped.append(f)
+            else:
+                downlink([f])
+
+    world._downlink = lossy
+    try:
+        lat, lon, _ = world.position(1)
+        wps = [Waypoint(WpSlot.LIST, i, WpKind.WAYPOINT, 60.0, 12.0, lat + 0.002 * i, lon, 50.0)
+               for i in range(1, 4)]  # fmt: skip
+        r = st.upload_waypoints(1, wps)
+    finally:
+        st.close()
+    assert len(dropped) == 7 and r.ok, r.message
+    assert [round(i.x / 1e7, 6) for i in world.vehicles[1].mission[1:4]] == [
+        round(w.lat, 6) for w in wps
+    ]
