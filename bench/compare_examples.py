@@ -3,7 +3,9 @@
     python bench/compare_examples.py /path/to/base/.venv/bin/gcs .venv/bin/gcs
 
 Prints, per example and log file, the largest difference of any shared column and the
-column where it is, and the columns only one side has.
+column where it is, and the columns only one side has. Each example's SIM settings are also
+given as flags, so that a checkout whose example files have no SIM section runs the same
+experiment.
 """
 
 from __future__ import annotations
@@ -17,8 +19,8 @@ import numpy as np
 
 RUNS = {
     "chapter2": [],
-    "dynamic_membership": [],
-    "dynamic_formation": ["--arena", "14x14"],
+    "dynamic_membership": ["--path", "line", "--arena", "6x6"],
+    "dynamic_formation": ["--path", "line", "--arena", "14x14"],
     "oscillator": ["--ghost"],
     "oscillator_fast": ["--ghost"],
     "chapter2-noise": ["--noise", "0.0075"],
