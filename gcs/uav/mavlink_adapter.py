@@ -81,22 +81,59 @@ class Done:
         return True
 
 
-class Chain:
+class Composite:
+    """A Pending made of client operations sent one after another: its own state, settled by
+    `_finish`; cancelling it cancels the operation under way (`_running`)."""
+
+    def __init__(self, desc: str) -> None:
+        self.desc = desc
+        self.reason = ""
+        self.reply: Any = None
+        self.state = OpState.PENDING
+        self._event = threading.Event()
+
+    def _running(self) -> Op | None:
+        raise NotImplementedError
+
+    def _finish(self, ok: bool, reason: str = "") -> None:
+        self.state = OpState.ACKED if ok else OpState.FAILED
+        self.reason = reason
+        self._event.set()
+
+    @property
+    def done(self) -> bool:
+        return self.state != OpState.PENDING
+
+    @property
+    def ok(self) -> bool:
+        return self.state == OpState.ACKED
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self._event.wait(timeout)
+
+    def cancel(self, client: MavlinkClient, reason: str) -> None:
+        if self.done:
+            return
+        self.state = OpState.CANCELLED
+        self.reason = reason
+        self._event.set()
+        op = self._running()
+        if op is not None and not op.done:
+            client.cancel(op, reason)
+
+
+class Chain(Composite):
     """Sends one after the other, each once the previous is acknowledged; a Pending."""
 
     def __init__(self, desc: str, steps: Sequence[Callable[[], Op]],
                  result: Callable[[list[Op]], Any] | None = None,
                  undo: Callable[[], Op] | None = None) -> None:  # fmt: skip
         """`undo`: sent when a step after the first fails (take-off: disarm again)."""
-        self.desc = desc
+        super().__init__(desc)
         self._undo = undo
-        self.reason = ""
-        self.reply: Any = None
         self.ops: list[Op] = []
         self._steps = list(steps)
         self._result = result
-        self.state = OpState.PENDING
-        self._event = threading.Event()
         self._next()
 
     def _next(self, previous: Op | None = None) -> None:
@@ -127,33 +164,11 @@ class Chain:
         else:
             op.callbacks.append(self._next)
 
-    def _finish(self, ok: bool, reason: str = "") -> None:
-        self.state = OpState.ACKED if ok else OpState.FAILED
-        self.reason = reason
-        self._event.set()
-
-    @property
-    def done(self) -> bool:
-        return self.state != OpState.PENDING
-
-    @property
-    def ok(self) -> bool:
-        return self.state == OpState.ACKED
-
-    def wait(self, timeout: float | None = None) -> bool:
-        return self._event.wait(timeout)
-
-    def cancel(self, client: MavlinkClient, reason: str) -> None:
-        if self.done:
-            return
-        self.state = OpState.CANCELLED
-        self.reason = reason
-        self._event.set()
-        if self.ops and not self.ops[-1].done:
-            client.cancel(self.ops[-1], reason)
+    def _running(self) -> Op | None:
+        return self.ops[-1] if self.ops else None
 
 
-class CheckedCommand:
+class CheckedCommand(Composite):
     """A command that a repeat would restart (DO_LAND_START starts the landing sequence over):
     sent once; when its ACK does not come, the aircraft's own state, read back, tells whether
     it was carried out (then it succeeded) or not (then it is sent again, at most `tries`
@@ -162,15 +177,12 @@ class CheckedCommand:
     def __init__(self, client: MavlinkClient, addr: int, desc: str, send: Callable[[], Op],
                  reads: Sequence[int], carried_out: Callable[[dict], bool],
                  tries: int) -> None:  # fmt: skip
-        self.client, self.addr, self.desc = client, addr, desc
+        super().__init__(desc)
+        self.client, self.addr = client, addr
         self._send_op, self._reads, self._carried_out = send, list(reads), carried_out
         self.tries = tries
         self.sends = 0
-        self.reason = ""
-        self.reply: Any = None
-        self.state = OpState.PENDING
         self.current: Op | None = None
-        self._event = threading.Event()
         self._send()
 
     def _send(self) -> None:
@@ -220,30 +232,8 @@ class CheckedCommand:
                                 f"{self.sends} send(s), and its state shows it not carried "
                                 "out")  # fmt: skip
 
-    def _finish(self, ok: bool, reason: str = "") -> None:
-        self.state = OpState.ACKED if ok else OpState.FAILED
-        self.reason = reason
-        self._event.set()
-
-    @property
-    def done(self) -> bool:
-        return self.state != OpState.PENDING
-
-    @property
-    def ok(self) -> bool:
-        return self.state == OpState.ACKED
-
-    def wait(self, timeout: float | None = None) -> bool:
-        return self._event.wait(timeout)
-
-    def cancel(self, client: MavlinkClient, reason: str) -> None:
-        if self.done:
-            return
-        self.state = OpState.CANCELLED
-        self.reason = reason
-        self._event.set()
-        if self.current is not None and not self.current.done:
-            client.cancel(self.current, reason)
+    def _running(self) -> Op | None:
+        return self.current
 
 
 class MavlinkAdapter:
@@ -302,7 +292,7 @@ class MavlinkAdapter:
         return None
 
     def cancel(self, pending: Any, reason: str) -> None:
-        if isinstance(pending, (Chain, CheckedCommand)):
+        if isinstance(pending, Composite):
             pending.cancel(self.client, reason)
         elif isinstance(pending, Op):
             self.client.cancel(pending, reason)
