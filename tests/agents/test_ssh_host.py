@@ -172,15 +172,9 @@ def test_an_agent_started_over_ssh_runs_and_logs_as_a_local_one(tmp_path, sshd):
 
 @needs_sshd
 def test_stopping_the_station_hangs_up_the_remote_agent(tmp_path, sshd):
-    station = start_run(
-        tmp_path, sshd.env(), "--host", f"1={sshd.destination}", "--remote-gcs", REMOTE_GCS,
-        sim_port=28631, zenoh_port=28483, duration="60",
-    )  # fmt: skip
-    run = run_name(station.stdout.readline())
+    station, run = start_remote_run(tmp_path, sshd, sim_port=28631, zenoh_port=28483)
     try:
-        for line in station.stderr:
-            if "placed their robots" in line:
-                break
+        wait_placed(station)
         assert len(agents_of(run)) == 4
         station.send_signal(signal.SIGTERM)
         station.communicate(timeout=30)
@@ -214,6 +208,22 @@ def exits_within(pid: int, timeout: float) -> bool:
         os.close(fd)
 
 
+def start_remote_run(tmp_path, sshd, sim_port: int, zenoh_port: int):
+    """A 60 s run whose agent 1 starts over the test's sshd: (station, its run name)."""
+    station = start_run(
+        tmp_path, sshd.env(), "--host", f"1={sshd.destination}", "--remote-gcs", REMOTE_GCS,
+        sim_port=sim_port, zenoh_port=zenoh_port, duration="60",
+    )  # fmt: skip
+    return station, run_name(station.stdout.readline())
+
+
+def wait_placed(station) -> None:
+    """Read the station's stderr until every agent has placed its robot."""
+    for line in station.stderr:
+        if "placed their robots" in line:
+            return
+
+
 def children(pid: int) -> list[int]:
     text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
     return [int(c) for c in text.split()]
@@ -222,16 +232,10 @@ def children(pid: int) -> list[int]:
 @pytest.mark.slow
 @needs_sshd
 def test_a_station_killed_outright_leaves_no_remote_agent(tmp_path, sshd):
-    station = start_run(
-        tmp_path, sshd.env(), "--host", f"1={sshd.destination}", "--remote-gcs", REMOTE_GCS,
-        sim_port=28651, zenoh_port=28485, duration="60",
-    )  # fmt: skip
-    run = run_name(station.stdout.readline())
+    station, run = start_remote_run(tmp_path, sshd, sim_port=28651, zenoh_port=28485)
     started = []
     try:
-        for line in station.stderr:
-            if "placed their robots" in line:
-                break
+        wait_placed(station)
         started = children(station.pid)  # gcs sim, the local agents and the ssh client
         sims = [p for p in started if b"sim" in cmdline(p).split(b"\0")]
         station.kill()

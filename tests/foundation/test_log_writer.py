@@ -25,6 +25,17 @@ def _limit(kind: int, value: int):
     return lambda: resource.setrlimit(kind, (value, value))
 
 
+def _python_under_fsize(script: str, limit: int) -> subprocess.CompletedProcess:
+    """`python -c script` with RLIMIT_FSIZE at `limit` bytes."""
+    return subprocess.run(
+        [sys.executable, "-c", script],
+        preexec_fn=_limit(resource.RLIMIT_FSIZE, limit),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+
+
 def test_team_writer_rows_reach_their_files_in_order(tmp_path):
     team = TeamLogWriter([tmp_path / f"r{i}.txt" for i in range(3)], ["a", "b"], ["x"])
     blocks = np.arange(60.0).reshape(10, 3, 2)
@@ -52,13 +63,7 @@ def test_a_file_size_limit_leaves_whole_lines(tmp_path):
         "except LogWriteError as exc:\n"
         "    print(exc)\n"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", script],
-        preexec_fn=_limit(resource.RLIMIT_FSIZE, 20_000),
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    out = _python_under_fsize(script, 20_000)
     assert "a.txt: cannot write the log (File too large)" in out.stdout, out.stderr
     raw = (tmp_path / "a.txt").read_bytes()
     longest = max(len(line) + 1 for line in raw.splitlines())
@@ -121,13 +126,7 @@ def test_a_team_file_at_its_size_limit_keeps_every_tick_that_fitted(tmp_path):
         "except LogWriteError as exc:\n"
         "    print(exc)\n"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", script],
-        preexec_fn=_limit(resource.RLIMIT_FSIZE, 20_000),
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    out = _python_under_fsize(script, 20_000)
     assert "team.npy: cannot write the log (File too large)" in out.stdout, out.stderr
     x = read_team(tmp_path / "team.npy")["x"]
     tick = 3 * 3 * 8  # robots x (t, x, robot) x float64

@@ -25,6 +25,26 @@ PLAN = (
 )
 
 
+SYS_STATUS, MISSION_ACK = 1, 47
+"""MAVLink message ids, as a MAVLink 2 frame carries them at bytes 7-9."""
+
+
+def drop_first(world, msg_id: int, count: int) -> list[bytes]:
+    """Make the simulated radio lose the vehicle's first `count` frames of one message;
+    returns the list the lost frames are appended to."""
+    downlink, dropped = world._downlink, []
+
+    def lossy(frames):
+        for f in frames:
+            if f[7:10] == msg_id.to_bytes(3, "little") and len(dropped) < count:
+                dropped.append(f)
+            else:
+                downlink([f])
+
+    world._downlink = lossy
+    return dropped
+
+
 def gcs_uav(capsys, link: str, *argv: str, logs: Path) -> tuple[int, str]:
     code = main(["uav", "--link", link, "--logs", str(logs), *argv])
     return code, capsys.readouterr().out
@@ -244,16 +264,7 @@ def test_status_waits_for_the_sys_status_a_lossy_radio_dropped(tmp_path, capsys)
 
     st = UavStation("mavlink+sim://?aircraft=1&state=ready", logs_dir=tmp_path)
     world = st.world
-    downlink, dropped = world._downlink, []
-
-    def lossy(frames):
-        for f in frames:
-            if f[7:10] == bytes([1, 0, 0]) and len(dropped) < 2:  # SYS_STATUS
-                dropped.append(f)
-            else:
-                downlink([f])
-
-    world._downlink = lossy
+    dropped = drop_first(world, SYS_STATUS, 2)
     try:
         assert _status(st, 1) == 0
     finally:
@@ -314,16 +325,7 @@ def test_an_upload_whose_acks_are_lost_asks_again_until_the_station_gives_up(tmp
 
     st = UavStation("mavlink+sim://?aircraft=1&state=ready", logs_dir=tmp_path, retries=8)
     world = st.world
-    downlink, dropped = world._downlink, []
-
-    def lossy(frames):
-        for f in frames:
-            if f[7:10] == bytes([47, 0, 0]) and len(dropped) < 7:  # MISSION_ACK
-                dropped.append(f)
-            else:
-                downlink([f])
-
-    world._downlink = lossy
+    dropped = drop_first(world, MISSION_ACK, 7)
     try:
         lat, lon, _ = world.position(1)
         wps = [Waypoint(WpSlot.LIST, i, WpKind.WAYPOINT, 60.0, 12.0, lat + 0.002 * i, lon, 50.0)
