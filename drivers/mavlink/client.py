@@ -11,7 +11,7 @@
   cannot change the outcome (`IDEMPOTENT`); any other is sent once and fails "not resent".
   After a command was resent or failed, the next of the same id waits one timeout, so that a
   late ACK of the old one is not credited to it (ACKs name only the command id); a frame
-  repeated byte for byte within `REPEAT_HORIZON` (a radio's duplicate) is dropped.
+  repeated byte for byte within `repeats.REPEAT_HORIZON` (a radio's duplicate) is dropped.
 - Polled telemetry: MAV_CMD_REQUEST_MESSAGE for each of `POLLED` per aircraft per period
   (2 Hz by default), asked once more half a period later for what has not arrived.
 - Every message received is counted and, with `tlog=`, written to a `.tlog`.
@@ -36,6 +36,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from drivers.mavlink.mission import MissionItem
+from drivers.mavlink.repeats import RepeatFilter
 from drivers.mavlink.tlog import TlogWriter
 
 GCS_SYSTEM = 255
@@ -46,11 +47,6 @@ HEARTBEAT_PERIOD = 1.0
 MISSION_TIMEOUT = 1.5
 ITEM_TIMEOUT = 0.25
 MISSION_RETRIES = 5
-DEDUP_WINDOW = 64
-"""Frames remembered to drop a radio's repeats (a sender's sequence number wraps at 256)."""
-REPEAT_HORIZON = 1.0
-"""s within which a frame received again byte for byte is a radio's repeat: later the same
-bytes are a new frame (the sequence number wrapped; a new session of the sender)."""
 POLLED = (
     mav.MAVLINK_MSG_ID_ATTITUDE,
     mav.MAVLINK_MSG_ID_VFR_HUD,
@@ -311,7 +307,7 @@ class UploadOp(Op):
 
     def __init__(self, sysid, items: Sequence[MissionItem], timeout, retries, ack_retries) -> None:
         super().__init__(sysid, f"mission upload ({len(items)} items)", timeout, retries)
-        self.ack_retries = max(retries, ack_retries)
+        self.ack_retries = ack_retries
         self.items = list(items)
         self.requested = -1
         self.last_sent: tuple[int, bool] | None = None
@@ -491,8 +487,7 @@ class MavlinkClient:
         """Called with each operation as it is queued (to follow how it ends)."""
         self.received = 0
         self.bad_frames = 0
-        self.duplicates = 0
-        self._recent: collections.OrderedDict[bytes, float] = collections.OrderedDict()
+        self._repeats = RepeatFilter()
         self.sent = 0
         self.tlog = TlogWriter(tlog, wall) if tlog is not None else None
         self._next_heartbeat = -math.inf
@@ -533,13 +528,8 @@ class MavlinkClient:
             self.tlog.write(msg)
         sysid = msg.get_srcSystem()
         raw = bytes(msg.get_msgbuf())
-        if now - self._recent.get(raw, -math.inf) < REPEAT_HORIZON:
-            self.duplicates += 1  # a radio repeated the frame: same sequence number and bytes
+        if self._repeats.is_repeat(raw, now):  # a radio repeated the frame: same bytes
             return
-        self._recent.pop(raw, None)
-        self._recent[raw] = now
-        if len(self._recent) > DEDUP_WINDOW:
-            self._recent.popitem(last=False)
         if sysid == GCS_SYSTEM:
             return
         target = getattr(msg, "target_system", 0)
@@ -659,18 +649,22 @@ class MavlinkClient:
         return self.submit(ReadOp(sysid, msg_id, self.command_timeout,
                                   self.command_retries))  # type: ignore[return-value]  # fmt: skip
 
+    def _at_least_protocol(self, retries: int | None) -> int:
+        """The mission protocol's retries, or more where a station asks for more."""
+        return self.mission_retries if retries is None else max(retries, self.mission_retries)
+
     def upload_mission(
-        self, sysid: int, items: Sequence[MissionItem], ack_retries: int = 0
+        self, sysid: int, items: Sequence[MissionItem], ack_retries: int | None = None
     ) -> UploadOp:
-        """`ack_retries`: resends of the last item while its ACK does not come (at least the
+        """`ack_retries`: resends of the last item while its ACK does not come (default the
         protocol's 5; see `UploadOp`)."""
         return self.submit(UploadOp(sysid, items, self.mission_timeout, self.mission_retries,
-                                    ack_retries))  # type: ignore[return-value]  # fmt: skip
+                                    self._at_least_protocol(ack_retries)))  # type: ignore[return-value]  # fmt: skip
 
     def download_mission(self, sysid: int, retries: int | None = None) -> DownloadOp:
         """`retries` per request (default the protocol's 5): a download only reads, so a
         station may ask more often over a poor radio."""
-        tries = self.mission_retries if retries is None else max(retries, self.mission_retries)
+        tries = self._at_least_protocol(retries)
         return self.submit(DownloadOp(sysid, self.mission_timeout, self.item_timeout,
                                       tries))  # type: ignore[return-value]  # fmt: skip
 
@@ -713,6 +707,11 @@ class MavlinkClient:
     def systems(self) -> list[int]:
         """System ids heard with an autopilot HEARTBEAT."""
         return sorted(s for s, v in self.vehicles.items() if not math.isnan(v.last_heartbeat))
+
+    @property
+    def duplicates(self) -> int:
+        """Frames dropped as a radio's repeats."""
+        return self._repeats.repeats
 
     def latest(self, sysid: int, msg_type: str):
         v = self.vehicles.get(sysid)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -33,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from drivers.commbox import packets as P
 from drivers.commbox.packets import Mode
 from drivers.mavlink.mission import MissionItem as Item
+from drivers.mavlink.repeats import RepeatFilter
 from sim.uav.aircraft import latlon_to_ne, ne_to_latlon, wrap
 from sim.uav.autopilot import Autopilot
 
@@ -42,11 +42,8 @@ RC_MODES = {0, 2, 3, 4, 5, 6, 7}  # MANUAL, STABILIZE, TRAINING, ACRO, FBWA, FBW
 ITEM_REREQUEST = 0.25  # s, the mission protocol's item timeout
 UPLOAD_CANCEL = 8.0  # s without an item: ArduPilot cancels the upload
 RC_OVERRIDE_TIME = 3.0  # s, ArduPilot's default override timeout
-DEDUP_WINDOW = 64
 REPEAT_WINDOW = 10.0
 """s (of the station's clock) a resent command may follow the previous send of it."""
-REPEAT_HORIZON = 1.0
-"""s within which a frame received again byte for byte is the radio's repeat of it."""
 MAX_ITEMS = 700
 
 PARAMS: dict[str, float] = {
@@ -149,18 +146,14 @@ class MavVehicle:
         self.cruise = self.params["AIRSPEED_CRUISE"]
         self.executed: list[Executed] = []
         self.foreign = 0
-        self.duplicates = 0
         self.retransmissions = 0
         self.statustexts: list[tuple[float, str]] = []
         self.streams: dict[int, list[float]] = {mav.MAVLINK_MSG_ID_HEARTBEAT: [1.0, 0.0]}
-        self._seen: OrderedDict = OrderedDict()
+        self._repeats = RepeatFilter()
         self._last: dict[tuple, tuple] = {}
         """(source, command) -> ((params, frame), time of its last send, ACK, reply, outcome
         state) of the last executed."""
         self.repeat_window = REPEAT_WINDOW
-        self.repeat_horizon = REPEAT_HORIZON
-        """Simulated seconds a frame repeated byte for byte counts as the radio's repeat;
-        later it is a new frame (a new session's sequence numbers start again at 0)."""
         """Simulated seconds after a command's last send that a resend counts as one of it."""
         self._rx: dict | None = None
         self._done_upload: tuple | None = None
@@ -176,6 +169,11 @@ class MavVehicle:
     # --- output --------------------------------------------------------------------------
     def _send(self, msg) -> None:
         self.mav.send(msg)
+
+    @property
+    def duplicates(self) -> int:
+        """Frames dropped as the radio's repeats."""
+        return self._repeats.repeats
 
     def take(self) -> list[bytes]:
         frames, self.out.frames = self.out.frames, []
@@ -203,14 +201,8 @@ class MavVehicle:
         for m in self.mav.parse_buffer(data) or []:
             if m.get_type() == "BAD_DATA":
                 continue
-            raw = bytes(m.get_msgbuf())
-            if now - self._seen.get(raw, -math.inf) < self.repeat_horizon:
-                self.duplicates += 1  # the radio repeated a frame: same sequence and bytes
-                continue
-            self._seen.pop(raw, None)
-            self._seen[raw] = now
-            while len(self._seen) > DEDUP_WINDOW:
-                self._seen.popitem(last=False)
+            if self._repeats.is_repeat(bytes(m.get_msgbuf()), now):
+                continue  # the radio repeated a frame: same sequence and bytes
             self._handle(m, now)
         return self.take()
 
