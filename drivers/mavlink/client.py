@@ -658,8 +658,9 @@ class MavlinkClient:
     ) -> UploadOp:
         """`ack_retries`: resends of the last item while its ACK does not come (default the
         protocol's 5; see `UploadOp`)."""
+        ack_tries = self._at_least_protocol(ack_retries)
         return self.submit(UploadOp(sysid, items, self.mission_timeout, self.mission_retries,
-                                    self._at_least_protocol(ack_retries)))  # type: ignore[return-value]  # fmt: skip
+                                    ack_tries))  # type: ignore[return-value]  # fmt: skip
 
     def download_mission(self, sysid: int, retries: int | None = None) -> DownloadOp:
         """`retries` per request (default the protocol's 5): a download only reads, so a
