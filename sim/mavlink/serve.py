@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections.abc import Callable
 
@@ -32,14 +33,11 @@ def serve_mavlink(
     """
     faults = FaultConfig(loss=loss, duplicate=duplicate, corrupt=corrupt, delay_ms=delay_ms)
     world = MavWorld(n, faults=faults, seed=seed, time_scale=time_scale)
-    truth = open(truth_log, "a", encoding="ascii") if truth_log else None  # noqa: SIM115
-    try:
-        if truth is not None:
+    truth = open(truth_log, "a", encoding="ascii") if truth_log else contextlib.nullcontext()  # noqa: SIM115
+    with truth:
+        if truth_log:
             world.write_truth(truth)
         server = CommBoxServer(world, commbox_port=mavlink_port, host=host, time_scale=time_scale)  # type: ignore[arg-type]
         if ready is not None:
             ready([f"mavlink+tcp://{host}:{server.port}"])
         server.serve(stop)
-    finally:
-        if truth is not None:
-            truth.close()
