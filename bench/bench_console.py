@@ -17,6 +17,7 @@ in `--folder` when given) are counted: on the embedded simulator every one is fa
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -76,6 +77,26 @@ def main() -> int:
             hog.kill()
 
 
+def run_ended(folder: Path) -> bool:
+    """Whether the newest run folder's metadata says its run has ended (the runner writes
+    `actual_duration_s` only then). Read from the files, not the screen: the status line
+    is on the Experiments tab only."""
+    runs = sorted(folder.glob("logs/*/metadata.json"))
+    if not runs:
+        return False
+    try:
+        return json.loads(runs[-1].read_text()).get("actual_duration_s") is not None
+    except (OSError, ValueError):
+        return False  # being written
+
+
+def restart(session: str, tab_key: str) -> None:
+    """Start the loaded experiment again from its own tab (F5 acts there), then go back."""
+    for key in ("F1", "F5", tab_key):
+        tmux("send-keys", "-t", session, key)
+        time.sleep(0.5)
+
+
 def lost_link_events(folder: Path) -> list[str]:
     lines = []
     for path in sorted(folder.rglob("events.log")):
@@ -107,6 +128,7 @@ def soak(args: argparse.Namespace) -> int:
             cpu0, rss0 = cpu_rss(pid)
             t0 = time.monotonic()
             last_cpu, last_t = cpu0, t0
+            runs = 1
             print(f"  t s   CPU %   RSS MB   load  (gcs pid {pid}, {args.size}, {args.tab} tab)")
             while time.monotonic() - t0 < args.seconds:
                 time.sleep(args.every)
@@ -116,13 +138,15 @@ def soak(args: argparse.Namespace) -> int:
                 pct = 100 * (cpu - last_cpu) / (now - last_t)
                 print(f"{now - t0:5.0f} {pct:7.1f} {rss:8.1f} {load:6.2f}", flush=True)
                 last_cpu, last_t = cpu, now
-                if "stopped · F5" in screen(session) or "ended" in screen(session):
-                    tmux("send-keys", "-t", session, "F5")  # keep an experiment running
+                if run_ended(Path(tmp)):  # keep an experiment running
+                    runs += 1
+                    restart(session, TAB_KEYS[args.tab])
             wall = time.monotonic() - t0
             mean = 100 * (cpu - cpu0) / wall
             print(
                 f"mean CPU {mean:.1f} % of one core over {wall:.0f} s; RSS {rss0:.1f} -> "
-                f"{rss:.1f} MB; load average {os.getloadavg()} on {os.cpu_count()} cores"
+                f"{rss:.1f} MB; load average {os.getloadavg()} on {os.cpu_count()} cores; "
+                f"{runs} runs started"
             )
             print(screen(session))
         finally:
