@@ -34,7 +34,7 @@ from drivers.commbox.packets import Mode
 from drivers.mavlink.mission import MissionItem as Item
 from drivers.mavlink.repeats import RepeatFilter
 from sim.uav.aircraft import latlon_to_ne, ne_to_latlon, wrap
-from sim.uav.autopilot import Autopilot
+from sim.uav.autopilot import Autopilot, _trim
 
 PLANE_MODES = mavutil.mode_mapping_apm
 """ArduPlane custom_mode numbers -> names (pymavlink's table)."""
@@ -45,6 +45,10 @@ RC_OVERRIDE_TIME = 3.0  # s, ArduPilot's default override timeout
 REPEAT_WINDOW = 10.0
 """s (of the station's clock) a resent command may follow the previous send of it."""
 MAX_ITEMS = 700
+MAX_ALT = 10_000.0  # m: altitudes (take-off, items, repositions) beyond are refused
+MAX_AIRSPEED = 100.0  # m/s
+MAX_RADIUS = 10_000.0  # m
+MAX_REMEMBERED = 1024  # (source, command) pairs whose last ACK is kept for resends
 
 PARAMS: dict[str, float] = {
     "SYSID_THISMAV": 1,
@@ -107,6 +111,24 @@ NAV_COMMANDS = {
     mav.MAV_CMD_NAV_LAND,
     mav.MAV_CMD_NAV_TAKEOFF,
 }
+
+
+def _int_param(x: float, lo: int = -(2**31), hi: int = 2**31 - 1) -> int | None:
+    """A float command parameter that stands for an integer, or None if it cannot be one."""
+    if not math.isfinite(x) or not lo <= x <= hi:
+        return None
+    return int(x)
+
+
+def _finite(*xs: float) -> bool:
+    return all(math.isfinite(x) for x in xs)
+
+
+def _latlon_ok(lat: float, lon: float) -> bool:
+    return _finite(lat, lon) and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0
+
+
+NOT_A_NUMBER = "refused: parameter not a number the command can use"
 
 
 @dataclass
@@ -181,6 +203,7 @@ class MavVehicle:
 
     def text(self, now: float, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         self.statustexts.append((now, text))
+        _trim(self.statustexts)
         self._send(self.mav.statustext_encode(severity, text[:50].encode()))
 
     # --- ground truth --------------------------------------------------------------------
@@ -240,6 +263,8 @@ class MavVehicle:
             if name in self.params:
                 self._param_value(name)
         elif t == "PARAM_SET":
+            if not math.isfinite(m.param_value):  # ArduPilot ignores NaN and inf values too
+                return
             if m.param_id in self.params:  # ArduPilot ignores unknown names: no PARAM_VALUE
                 self.params[m.param_id] = float(m.param_value)
                 self.note(now, "param", name=m.param_id, value=float(m.param_value))
@@ -254,7 +279,8 @@ class MavVehicle:
                 else DATA_STREAMS.get(m.req_stream_id, ())
             )
             for msg_id in ids:
-                self._set_interval(msg_id, 1.0 / m.req_message_rate if m.start_stop else -1)
+                on = m.start_stop and m.req_message_rate > 0  # rate 0: stop, as ArduPilot
+                self._set_interval(msg_id, 1.0 / m.req_message_rate if on else -1)
         elif t.startswith("MISSION_"):
             self._mission_msg(t, m, src, now)
 
@@ -287,12 +313,15 @@ class MavVehicle:
             return
         result, after = self._command(m.command, params, frame, now)
         self.executed.append(Executed(now, m.command, params, src[0], confirmation, result))
+        _trim(self.executed)  # bounded: polls are commands too
         if m.command not in READS:
             self.note(now, "command", command=m.command, params=[round(p, 7) for p in params],
                       confirmation=confirmation, result=result)  # fmt: skip
         self.note(now, "state")
         ack = self._ack(m.command, result, src)
         self._last[key] = ((params, frame), now, ack, after, self._outcome_state())
+        if len(self._last) > MAX_REMEMBERED:  # bounded against any number of sources
+            del self._last[next(iter(self._last))]
         if after is not None:
             after()
 
@@ -338,15 +367,22 @@ class MavVehicle:
                     reason = "refused: no GPS fix, home not set"
                     return self._refused(now, reason, mav.MAV_RESULT_FAILED), None
                 ap.home_latlon = ac.gps_latlon()
+            elif not _latlon_ok(p[4], p[5]):
+                return self._refused(now, "refused: home not a valid position"), None
             else:
                 ap.home_latlon = (p[4], p[5])
             ap.home_set = True
             return r_ok, self._home_position
         if cmd == mav.MAV_CMD_DO_SET_MODE:
-            if not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            base, custom = _int_param(p[0]), _int_param(p[1])
+            if base is None or custom is None:
+                return self._refused(now, NOT_A_NUMBER), None
+            if not base & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return self._refused(now, "refused: only custom modes"), None
-            return self._set_plane_mode(int(p[1]), now), None
+            return self._set_plane_mode(custom, now), None
         if cmd == mav.MAV_CMD_NAV_TAKEOFF:
+            if math.isinf(p[6]) or p[6] > MAX_ALT:
+                return self._refused(now, "refused: take-off altitude out of range"), None
             if p[6] > 0:
                 self.params["TKOFF_ALT"] = float(p[6])
             return self._set_plane_mode(13, now), None
@@ -356,21 +392,31 @@ class MavVehicle:
                     return self._start_auto(item.seq, now), None
             return self._refused(now, "refused: no landing sequence", mav.MAV_RESULT_FAILED), None
         if cmd == mav.MAV_CMD_MISSION_START:
-            return self._start_auto(max(int(p[0]), 1), now), None
+            first = _int_param(p[0])
+            if first is None:
+                return self._refused(now, NOT_A_NUMBER), None
+            return self._start_auto(max(first, 1), now), None
         if cmd == mav.MAV_CMD_DO_REPOSITION:
             return self._reposition(p, frame, now), None
         if cmd == mav.MAV_CMD_DO_CHANGE_SPEED:
+            if math.isinf(p[1]) or p[1] > MAX_AIRSPEED:
+                return self._refused(now, "refused: speed out of range"), None
             if p[1] > 0:
                 self.cruise = float(p[1])
             return r_ok, None
         if cmd == mav.MAV_CMD_REQUEST_MESSAGE:
-            return self._request(int(p[0]), now)
+            msg_id = _int_param(p[0])
+            if msg_id is None:
+                return self._refused(now, NOT_A_NUMBER), None
+            return self._request(msg_id, now)
         if cmd == mav.MAV_CMD_GET_HOME_POSITION:
             return self._request(mav.MAVLINK_MSG_ID_HOME_POSITION, now)
         if cmd == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return self._request(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now)
         if cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msg_id = int(p[0])
+            msg_id = _int_param(p[0])
+            if msg_id is None or math.isnan(p[1]):
+                return self._refused(now, NOT_A_NUMBER), None
             if self._message(msg_id, now) is None and msg_id != mav.MAVLINK_MSG_ID_HOME_POSITION:
                 return mav.MAV_RESULT_UNSUPPORTED, None
             self._set_interval(msg_id, p[1] / 1e6 if p[1] > 0 else p[1])
@@ -548,15 +594,23 @@ class MavVehicle:
 
     def _reposition(self, p: tuple, frame: int, now: float) -> int:
         ap, ac = self.ap, self.ap.aircraft
+        flags = _int_param(p[1])
+        lat, lon = p[4], p[5]
+        keep = math.isnan(lat) or math.isnan(lon)  # NaN: the current target's position
+        if flags is None or not keep and not _latlon_ok(lat, lon):
+            return self._refused(now, "refused: not a valid position")
+        # NaN altitude, speed or radius: keep the current one (NaN compares false)
+        if abs(p[6]) > MAX_ALT or abs(p[0]) > MAX_AIRSPEED or abs(p[2]) > MAX_RADIUS:
+            return self._refused(now, "refused: altitude, radius or speed out of range")
         if self.custom_mode != 15:
-            if not int(p[1]) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
+            if not flags & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
                 return self._refused(now, "refused: not in GUIDED")
             result = self._set_plane_mode(15, now)
             if result != mav.MAV_RESULT_ACCEPTED:
                 return result
-        lat, lon = p[4], p[5]
-        if math.isnan(lat) or math.isnan(lon):
-            lat, lon = ap.goto_wp.lat, ap.goto_wp.lon  # type: ignore[union-attr]
+        if keep:
+            wp = ap.goto_wp
+            lat, lon = (wp.lat, wp.lon) if wp is not None else ac.true_latlon()
         alt = ac.h if math.isnan(p[6]) else self._rel_alt(frame, p[6])
         radius = p[2] if p[2] > 0 else self.params["WP_LOITER_RAD"]
         va = p[0] if p[0] > 0 else self.cruise
@@ -634,6 +688,20 @@ class MavVehicle:
         return Item(0, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, x=round(lat * 1e7),
                     y=round(lon * 1e7), z=ac.field_elev)  # fmt: skip
 
+    @staticmethod
+    def _item_ok(m) -> bool:
+        """An item the vehicle can fly: numbers where it uses them (param4, yaw, may be NaN),
+        a position on the globe, an altitude and radius in range, a jump within the list."""
+        lat, lon = (m.x, m.y) if m.get_type() == "MISSION_ITEM" else (m.x / 1e7, m.y / 1e7)
+        return (
+            _finite(m.param1, m.param2, m.param3, m.z)
+            and _latlon_ok(lat, lon)
+            and abs(m.z) <= MAX_ALT
+            and abs(m.param3) <= MAX_RADIUS
+            and (m.command != mav.MAV_CMD_DO_JUMP or 0 <= m.param1 < MAX_ITEMS)
+            and (m.command != mav.MAV_CMD_DO_CHANGE_SPEED or m.param2 <= MAX_AIRSPEED)
+        )
+
     def _mission_msg(self, t: str, m, src, now: float) -> None:  # noqa: C901
         mtype = getattr(m, "mission_type", 0)
         if t == "MISSION_COUNT":
@@ -649,6 +717,9 @@ class MavVehicle:
                 self._rx = {"src": src, "count": m.count, "items": [], "expected": 0, "last": now}
                 self._request_item(now)
         elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            if not self._item_ok(m):
+                self._mission_ack(src, mav.MAV_MISSION_INVALID, mtype)
+                return
             if m.current == 2:  # a guided target
                 ok = self._reposition(
                     (m.param1, 0, 0, 0, Item.from_msg(m).x / 1e7, Item.from_msg(m).y / 1e7, m.z),

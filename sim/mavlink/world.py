@@ -10,6 +10,7 @@ fails its CRC at the receiver and is dropped there.
 
 from __future__ import annotations
 
+import collections
 import heapq
 import itertools
 import json
@@ -57,6 +58,9 @@ class MavWorld:
         self._next_phys = 0.0
         self.uplink_frames = 0
         self.downlink_frames = 0
+        self.internal_errors = 0
+        """Frames or ticks whose handling raised (a simulator bug; the fuzz test keeps it 0)."""
+        self.error_notes: collections.deque[str] = collections.deque(maxlen=20)
 
     # --- station side --------------------------------------------------------------------
     def station_write(self, data: bytes) -> None:
@@ -89,7 +93,20 @@ class MavWorld:
             self._out += data
             return
         for vehicle in self.vehicles.values():
-            self._downlink(vehicle.receive(data, self.t))
+            self._guarded(lambda v=vehicle: self._downlink(v.receive(data, self.t)), "frame")
+
+    def _guarded(self, work, what: str) -> None:
+        """One frame (or one vehicle's tick) never stops the simulator: a failure is counted in
+        `internal_errors`, noted, and the radio goes on."""
+        try:
+            work()
+        except Exception as exc:  # noqa: BLE001 - counted and noted, the radio goes on
+            self.internal_errors += 1
+            self.error_notes.append(f"t {self.t:.2f}: {what}: {type(exc).__name__}: {exc}")
+
+    def _tick(self, vehicle: MavVehicle) -> None:
+        vehicle.physics(PHYS_DT, self.t)
+        self._downlink(vehicle.tick(self.t))
 
     # --- time ----------------------------------------------------------------------------
     def advance(self, t_end: float) -> None:
@@ -107,8 +124,7 @@ class MavWorld:
                     self._deliver(kind, data)
                 else:
                     for vehicle in self.vehicles.values():
-                        vehicle.physics(PHYS_DT, self.t)
-                        self._downlink(vehicle.tick(self.t))
+                        self._guarded(lambda v=vehicle: self._tick(v), "tick")
                     self._next_phys += PHYS_DT
             self.t = max(self.t, t_end)
 

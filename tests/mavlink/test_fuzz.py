@@ -1,0 +1,154 @@
+"""Must hold (issue 16) for the simulator's MAVLink endpoint (`gcs sim --mavlink-port`): random
+and mutated MAVLink frames leave it alive, serving a valid station, with memory, threads and
+descriptors flat; one frame with a value a handler cannot use never ends the process.
+
+In-process: 100 000 pieces of wire data (sim/mavlink/fuzz.py, fixed seed) into the vehicles'
+station side, radio and vehicles in simulated time. End to end: the frames that ended
+`gcs sim --mavlink-port` on main (REQUEST_DATA_STREAM at rate 0, DO_SET_MODE with NaN, a
+float MISSION_ITEM at NaN latitude), then a valid command answered.
+
+A longer run by hand: ``python -m tests.mavlink.test_fuzz --frames 1000000 --seed 7``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import random
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from sim.mavlink.fuzz import frames
+from sim.mavlink.link import prepare
+from sim.mavlink.world import MavWorld
+
+FRAMES = 100_000
+
+
+def rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def footprint() -> tuple[int, int]:
+    return threading.active_count(), len(os.listdir("/proc/self/fd"))
+
+
+def acks(data: bytes) -> list:
+    parser = mav.MAVLink(None)
+    parser.robust_parsing = True
+    return [m for m in parser.parse_buffer(data) or [] if m.get_type() == "COMMAND_ACK"]
+
+
+def served_in_lockstep(world: MavWorld, t: float) -> list:
+    """A fresh station after the fuzz: arm-disarm read (REQUEST_MESSAGE of HEARTBEAT) and a
+    pre-arm check, each answered with a COMMAND_ACK."""
+    link = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    world.station_read()
+    for cmd, p1 in ((mav.MAV_CMD_REQUEST_MESSAGE, 0), (mav.MAV_CMD_RUN_PREARM_CHECKS, 0)):
+        world.station_write(link.command_long_encode(1, 1, cmd, 0, p1, 0, 0, 0, 0, 0, 0).pack(link))
+    got: list = []
+    for _ in range(100):
+        t += 0.05
+        world.advance(t)
+        got += acks(world.station_read())
+    return got
+
+
+def test_fuzzed_vehicles_in_process_stay_up_and_flat():
+    world = MavWorld(2, seed=1)
+    prepare(world, "airborne")
+    rng = random.Random(20261224)
+    t, rss = 0.0, []
+    before = footprint()
+    for i, data in enumerate(frames(rng, FRAMES, aircraft=2)):
+        world.station_write(data)
+        if i % 50 == 49:
+            t += 0.05
+            world.advance(t)
+            world.station_read()
+        if i % (FRAMES // 4) == FRAMES // 4 - 1:
+            rss.append(rss_mb())
+    # the fuzz reached the handlers: frames parsed, commands executed, parameters, missions
+    v1 = world.vehicles[1]
+    assert world.uplink_frames > 40_000
+    assert len(v1.executed) > 1_000 and v1.foreign > 1_000
+    assert world.internal_errors == 0, list(world.error_notes)
+    assert rss[-1] - rss[1] < 8.0, rss  # bounded logs and caches: no growth
+    assert footprint() == before
+    got = served_in_lockstep(world, t)
+    assert {a.command for a in got} >= {mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_RUN_PREARM_CHECKS}
+
+
+def test_gcs_sim_mavlink_survives_frames_its_handlers_cannot_use():
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "sim", "--aircraft", "1", "--mavlink-port", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        url = proc.stdout.readline().split(": ", 1)[1].strip()  # mavlink 1: mavlink+tcp://H:P
+        host, port = url.rsplit("/", 1)[1].split(":")
+        link = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+        bad = [
+            link.request_data_stream_encode(1, 1, 0, 0, 1),  # rate 0, start: 1/0 on main
+            link.command_long_encode(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, math.nan, 0, 0, 0, 0, 0, 0),
+            link.mission_item_encode(1, 1, 0, 3, 16, 2, 1, 0, 0, 0, 0, math.nan, 0, 50),
+            link.param_set_encode(1, 1, b"AIRSPEED_CRUISE", math.inf, 9),
+        ]
+        good = link.command_long_encode(1, 1, mav.MAV_CMD_RUN_PREARM_CHECKS, 0, 0, 0, 0, 0, 0, 0, 0)
+        with socket.create_connection((host, int(port)), timeout=5.0) as s:
+            s.sendall(b"".join(m.pack(link) for m in bad))
+            s.sendall(good.pack(link))
+            data, end = b"", time.monotonic() + 10
+            while time.monotonic() < end:
+                chunk = s.recv(65536)
+                assert chunk, "gcs sim hung up"
+                data += chunk
+                got = [a.command for a in acks(data)]
+                if mav.MAV_CMD_RUN_PREARM_CHECKS in got:
+                    break
+        assert got == [mav.MAV_CMD_DO_SET_MODE, mav.MAV_CMD_RUN_PREARM_CHECKS], got
+        assert acks(data)[0].result == mav.MAV_RESULT_DENIED
+        assert proc.poll() is None
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=10)
+    assert "Traceback" not in err and "error" not in err, err
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--frames", type=int, default=1_000_000)
+    p.add_argument("--seed", type=int, default=7)
+    args = p.parse_args()
+    world = MavWorld(2, seed=1)
+    prepare(world, "airborne")
+    rng, t, step, t0 = random.Random(args.seed), 0.0, max(args.frames // 10, 1), time.perf_counter()
+    print(f"{'frames':>9} {'frames/s':>9} {'RSS MB':>7} {'threads':>8} {'fds':>5}")
+    for i, data in enumerate(frames(rng, args.frames, aircraft=2), start=1):
+        world.station_write(data)
+        if i % 50 == 0:
+            t += 0.05
+            world.advance(t)
+            world.station_read()
+        if i % step == 0:
+            rate = i / (time.perf_counter() - t0)
+            threads, fds = footprint()
+            print(f"{i:9d} {rate:9.0f} {rss_mb():7.1f} {threads:8d} {fds:5d}")
+    served = {a.command for a in served_in_lockstep(world, t)}
+    print(
+        f"uplink frames {world.uplink_frames}, internal errors {world.internal_errors}, executed "
+        f"{[len(v.executed) for v in world.vehicles.values()]}, foreign "
+        f"{[v.foreign for v in world.vehicles.values()]}, served afterwards: "
+        f"{sorted(served) == sorted({mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_RUN_PREARM_CHECKS})}"
+    )
+
+
+if __name__ == "__main__":
+    main()
