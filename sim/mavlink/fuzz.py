@@ -111,7 +111,9 @@ def _field(rng: random.Random, ftype: str, name: str, aircraft: int):
 def _message(rng: random.Random, aircraft: int):
     cls = rng.choice(HANDLED)
     args = []
-    for name, ftype, n in zip(cls.fieldnames, cls.fieldtypes, cls.array_lengths, strict=True):
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))  # wire order
+    for name, ftype in zip(cls.fieldnames, cls.fieldtypes, strict=True):
+        n = lengths[name]
         if n and ftype != "char":
             args.append([_field(rng, ftype, name, aircraft) for _ in range(n)])
         else:

@@ -47,17 +47,23 @@ def acks(data: bytes) -> list:
 
 
 def served_in_lockstep(world: MavWorld, t: float) -> list:
-    """A fresh station after the fuzz: arm-disarm read (REQUEST_MESSAGE of HEARTBEAT) and a
-    pre-arm check, each answered with a COMMAND_ACK."""
+    """A fresh station after the fuzz: a read (REQUEST_MESSAGE of HEARTBEAT) and a pre-arm
+    check, each resent every 0.5 s until its COMMAND_ACK comes (as a station does: the last
+    fuzz frame may have been a header whose length swallows the station's first bytes)."""
     link = mav.MAVLink(None, srcSystem=255, srcComponent=190)
     world.station_read()
-    for cmd, p1 in ((mav.MAV_CMD_REQUEST_MESSAGE, 0), (mav.MAV_CMD_RUN_PREARM_CHECKS, 0)):
-        world.station_write(link.command_long_encode(1, 1, cmd, 0, p1, 0, 0, 0, 0, 0, 0).pack(link))
+    wanted = {mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_RUN_PREARM_CHECKS}
     got: list = []
-    for _ in range(100):
-        t += 0.05
-        world.advance(t)
-        got += acks(world.station_read())
+    for _ in range(10):
+        for cmd in wanted - {a.command for a in got}:
+            msg = link.command_long_encode(1, 1, cmd, 1, 0, 0, 0, 0, 0, 0, 0)
+            world.station_write(msg.pack(link))
+        for _ in range(10):
+            t += 0.05
+            world.advance(t)
+            got += acks(world.station_read())
+        if wanted <= {a.command for a in got}:
+            break
     return got
 
 
