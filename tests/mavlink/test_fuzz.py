@@ -24,6 +24,7 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drivers.mavlink.client import open_client
 from sim.mavlink.fuzz import frames
 from sim.mavlink.link import prepare
 from sim.mavlink.world import MavWorld
@@ -92,14 +93,20 @@ def test_fuzzed_vehicles_in_process_stay_up_and_flat():
     assert {a.command for a in got} >= {mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_RUN_PREARM_CHECKS}
 
 
-def test_gcs_sim_mavlink_survives_frames_its_handlers_cannot_use():
+def start_sim() -> tuple[subprocess.Popen, str, str, int]:
+    """`gcs sim --aircraft 1 --mavlink-port 0`: the process, its URL, host and port."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs", "sim", "--aircraft", "1", "--mavlink-port", "0"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+    url = proc.stdout.readline().split(": ", 1)[1].strip()  # mavlink 1: mavlink+tcp://H:P
+    host, port = url.rsplit("/", 1)[1].split(":")
+    return proc, url, host, int(port)
+
+
+def test_gcs_sim_mavlink_survives_frames_its_handlers_cannot_use():
+    proc, _, host, port = start_sim()
     try:
-        url = proc.stdout.readline().split(": ", 1)[1].strip()  # mavlink 1: mavlink+tcp://H:P
-        host, port = url.rsplit("/", 1)[1].split(":")
         link = mav.MAVLink(None, srcSystem=255, srcComponent=190)
         bad = [
             link.request_data_stream_encode(1, 1, 0, 0, 1),  # rate 0, start: 1/0 on main
@@ -108,7 +115,7 @@ def test_gcs_sim_mavlink_survives_frames_its_handlers_cannot_use():
             link.param_set_encode(1, 1, b"AIRSPEED_CRUISE", math.inf, 9),
         ]
         good = link.command_long_encode(1, 1, mav.MAV_CMD_RUN_PREARM_CHECKS, 0, 0, 0, 0, 0, 0, 0, 0)
-        with socket.create_connection((host, int(port)), timeout=5.0) as s:
+        with socket.create_connection((host, port), timeout=5.0) as s:
             s.sendall(b"".join(m.pack(link) for m in bad))
             s.sendall(good.pack(link))
             data, end = b"", time.monotonic() + 10
@@ -126,6 +133,59 @@ def test_gcs_sim_mavlink_survives_frames_its_handlers_cannot_use():
         proc.terminate()
         _, err = proc.communicate(timeout=10)
     assert "Traceback" not in err and "error" not in err, err
+
+
+def process_footprint(pid: int) -> tuple[float, int, int]:
+    """(RSS MB, threads, descriptors) of process `pid`."""
+    with open(f"/proc/{pid}/statm") as f:
+        rss = int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    return rss, len(os.listdir(f"/proc/{pid}/task")), len(os.listdir(f"/proc/{pid}/fd"))
+
+
+def test_gcs_sim_mavlink_over_tcp_stays_up_and_flat():
+    """`gcs sim --mavlink-port` fuzzed over TCP from several connections, one that never
+    reads and some that hang up at once; then a station is served, and the process has the
+    threads and descriptors it had, and about its memory."""
+    proc, url, host, port = start_sim()
+    try:
+        served_and_flat(proc.pid, url, host, port)
+        assert proc.poll() is None
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=10)
+    assert "Traceback" not in err and "error" not in err, err
+
+
+def served_and_flat(pid: int, url: str, host: str, port: int) -> None:
+    before = process_footprint(pid)
+    rng = random.Random(11)
+    deaf = socket.create_connection((host, port))
+    deaf.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    for _ in range(3):
+        with socket.create_connection((host, port)) as s:
+            chunk = bytearray()
+            for data in frames(rng, 5_000, aircraft=1):
+                chunk += data
+                if len(chunk) > 2_000:
+                    s.sendall(chunk)
+                    chunk.clear()
+            s.sendall(chunk)
+        for _ in range(20):
+            socket.create_connection((host, port)).close()
+        deaf.sendall(b"\xfd\x00" * 100)
+    deaf.close()
+    client = open_client(url)
+    try:
+        op = client.command(1, mav.MAV_CMD_RUN_PREARM_CHECKS)
+        assert op.wait(10) and op.ok, op
+    finally:
+        client.close()
+    end = time.monotonic() + 5
+    while time.monotonic() < end and process_footprint(pid)[2] != before[2]:
+        time.sleep(0.05)
+    after = process_footprint(pid)
+    assert after[1:] == before[1:], (before, after)
+    assert after[0] - before[0] < 8.0, (before, after)
 
 
 def main() -> None:
