@@ -34,7 +34,7 @@ from drivers.commbox.packets import Mode
 from drivers.mavlink.mission import MissionItem as Item
 from drivers.mavlink.repeats import RepeatFilter
 from sim.uav.aircraft import latlon_to_ne, ne_to_latlon, wrap
-from sim.uav.autopilot import Autopilot, _trim
+from sim.uav.autopilot import Autopilot, trim_log
 
 PLANE_MODES = mavutil.mode_mapping_apm
 """ArduPlane custom_mode numbers -> names (pymavlink's table)."""
@@ -203,7 +203,7 @@ class MavVehicle:
 
     def text(self, now: float, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         self.statustexts.append((now, text))
-        _trim(self.statustexts)
+        trim_log(self.statustexts)
         self._send(self.mav.statustext_encode(severity, text[:50].encode()))
 
     # --- ground truth --------------------------------------------------------------------
@@ -313,7 +313,7 @@ class MavVehicle:
             return
         result, after = self._command(m.command, params, frame, now)
         self.executed.append(Executed(now, m.command, params, src[0], confirmation, result))
-        _trim(self.executed)  # bounded: polls are commands too
+        trim_log(self.executed)  # bounded: polls are commands too
         if m.command not in READS:
             self.note(now, "command", command=m.command, params=[round(p, 7) for p in params],
                       confirmation=confirmation, result=result)  # fmt: skip

@@ -52,7 +52,7 @@ def _unflyable(wp: P.Waypoint) -> str:
     return ""
 
 
-def _trim(log: list) -> None:
+def trim_log(log: list) -> None:
     """Keep the last LOG_KEEP entries (trimmed in chunks, so appending stays O(1))."""
     if len(log) > 2 * LOG_KEEP:
         del log[:-LOG_KEEP]
@@ -168,11 +168,11 @@ class Autopilot:
 
     def _log(self, frame: Frame, now: float, summary: str) -> None:
         self.executed.append(Executed(now, frame.type, frame.pid, frame.src, summary))
-        _trim(self.executed)
+        trim_log(self.executed)
 
     def _note(self, now: float, text: str) -> None:
         self.events.append((now, text))
-        _trim(self.events)
+        trim_log(self.events)
 
     def _execute(self, frame: Frame, pkt: P.Packet, now: float) -> list[Frame]:  # noqa: C901
         ac = self.aircraft
