@@ -6,7 +6,7 @@ from textual.widgets import DataTable, Static
 
 from drivers.commbox.packets import Mode
 from gcs.tui.screens.dialogs import ConfirmScreen, FormScreen, MessageScreen
-from gcs.tui.screens.uav import UavPane, WaypointsScreen
+from gcs.tui.screens.uav import COMMAND_ROWS, UavPane, WaypointsScreen
 from gcs.tui.widgets.tables import TextTable
 from tests.tui.conftest import wait_for, wait_sim, wait_workers
 
@@ -196,3 +196,24 @@ async def test_a_cut_robot_link_shows_the_banner(workdir):
     finally:
         server.kill()
         server.wait(5)
+
+
+async def test_the_command_table_keeps_the_newest_rows_while_a_follower_runs(airborne_app):
+    """A follower sends a command a second for as long as it runs: the table shows only the
+    newest COMMAND_ROWS of them, so a long flight does not grow the console."""
+    app = airborne_app
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("f3")
+        await op(pilot, app, "follow", confirm=True)
+        commands, pane = app.gcs.uav.commands, app.query_one(UavPane)
+        for _ in range(30):  # bounded: 150 s of simulated flight at most
+            if len(commands) > COMMAND_ROWS + 10:
+                break
+            await wait_workers(app)
+            app.gcs.uav.run_for(5.0)  # lock-step: five seconds of flight between redraws
+            pane.update_commands()
+            await pilot.pause()
+        table = app.query_one("#uav-commands", DataTable)
+        assert table.row_count == COMMAND_ROWS
+        newest = commands[-1]
+        assert table.get_row_at(COMMAND_ROWS - 1)[2] == newest.desc
