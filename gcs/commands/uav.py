@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import stat
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,19 +23,58 @@ if TYPE_CHECKING:
 WAYPOINT_COLUMNS = ("alt", "airspeed", "lat", "lon", "radius")
 
 
+MAX_WAYPOINT_BYTES = 1024 * 1024
+"""A waypoint file larger than this is refused unread (a list of thousands is 100 kB)."""
+
+
+def _read_waypoint_text(p: Path) -> str:
+    """The text of a waypoint file: a regular file (a FIFO or a device such as /dev/zero is
+    refused before it is opened) of at most MAX_WAYPOINT_BYTES, ASCII after an optional
+    UTF-8 byte-order mark."""
+    try:
+        info = p.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise UsageError(f"{p}: not a regular file (a folder, FIFO or device)")
+        if info.st_size > MAX_WAYPOINT_BYTES:
+            raise UsageError(
+                f"{p}: the file has {info.st_size} bytes; at most {MAX_WAYPOINT_BYTES} are read"
+            )
+        with open(p, "rb") as f:
+            data = f.read(MAX_WAYPOINT_BYTES + 1)
+    except OSError as exc:
+        raise UsageError(f"{p}: cannot read waypoint file ({exc.strerror})") from None
+    if len(data) > MAX_WAYPOINT_BYTES:  # grew since stat
+        raise UsageError(f"{p}: the file has more than {MAX_WAYPOINT_BYTES} bytes")
+    try:
+        return data.removeprefix(b"\xef\xbb\xbf").decode("ascii").replace("\r\n", "\n")
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"{p}: cannot read waypoint file: not ASCII ({exc.reason})") from None
+
+
+def check_waypoint_target(path: str | Path) -> Path:
+    """Where `download` will write: refused before the download when it cannot be written
+    (a folder, a FIFO or device, a missing or read-only folder)."""
+    p = Path(path)
+    if p.is_symlink() or (p.exists() and not p.is_file()):
+        raise UsageError(f"{p}: not a regular file (a folder, FIFO, device or symlink)")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{p}: the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise UsageError(f"{p}: not writable")
+    return p
+
+
 def read_waypoint_file(path: str | Path):
     """Waypoints from an ASCII file with columns `alt airspeed lat lon radius` (comments `%`)."""
     from drivers.commbox.packets import Waypoint
     from gcs.uav import limits
 
     p = Path(path)
-    try:
-        text = p.read_text(encoding="ascii")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{p}: cannot read waypoint file: {exc}") from exc
+    text = _read_waypoint_text(p)
     names = list(WAYPOINT_COLUMNS)
     rows = []
-    for lineno, line in enumerate(text.splitlines(), 1):
+    for lineno, line in enumerate(text.split("\n"), 1):  # \f, \v: not line ends
         s = line.strip()
         if not s:
             continue
@@ -75,7 +116,10 @@ def write_waypoint_file(path: str | Path, wps, comment: str = "") -> None:
     lines.append("% " + " ".join(WAYPOINT_COLUMNS))
     for w in wps:
         lines.append(f"{w.alt:.6g} {w.airspeed:.6g} {w.lat:.7f} {w.lon:.7f} {w.radius:.6g}")
-    Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
+    try:
+        Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write the waypoint file ({exc.strerror})") from None
 
 
 def _station(args, run_name: str | None = None):
@@ -100,6 +144,8 @@ def _run(args) -> int:
         return _follow(args)
     if op in ("upload",):
         wps = read_waypoint_file(args.file)
+    if op == "download":
+        check_waypoint_target(args.file)
     st = _station(args)
     try:
         if op == "telemetry":

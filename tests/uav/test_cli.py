@@ -83,6 +83,57 @@ def test_upload_download_files(capsys, tmp_path):
     assert code == 1 and "without waypoints" in out
 
 
+def _one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_waypoint_files_that_cannot_be_read_are_refused_at_once(capsys, tmp_path):
+    """A FIFO, /dev/zero, a folder or an oversized file (issue 16 item 12 for waypoint lists:
+    `upload /dev/zero` ran out of memory, a FIFO hung): exit 2 and one message, unread."""
+    import os
+
+    fifo = tmp_path / "plan.fifo"
+    os.mkfifo(fifo)
+    big = tmp_path / "big.txt"
+    with big.open("wb") as f:
+        f.truncate(2 * 1024 * 1024)
+    for path in (fifo, "/dev/zero", tmp_path, big):
+        code, _, err = run(capsys, "--link", "sim://?state=airborne", "upload", str(path))
+        assert code == 2, (path, err)
+        assert str(path) in _one_line(err)
+        code, _, err = run(
+            capsys, "--link", "sim://?state=airborne", "--logs", str(tmp_path / "logs"),
+            "follow", "--leader", "1", "--follower", "2", "--leader-plan", str(path),
+        )  # fmt: skip
+        assert code == 2 and str(path) in _one_line(err), (path, err)
+
+
+def test_waypoint_file_with_a_bom_and_form_feeds_names_the_right_line(capsys, tmp_path):
+    wp = tmp_path / "plan.txt"
+    wp.write_bytes(
+        b"\xef\xbb\xbf% alt airspeed lat lon radius\n60 13 40.2350 -111.6585 30\n\f \v\n"
+        b"70 14 40.2350 -111.6560 30\n"
+    )
+    code, out, err = run(capsys, "--link", "sim://?state=airborne", "upload", str(wp))
+    assert code == 0 and "2 waypoints uploaded" in out, err
+    wp.write_bytes(wp.read_bytes() + b"65 x 40.2338 -111.6560 25\n")
+    code, _, err = run(capsys, "--link", "sim://?state=airborne", "upload", str(wp))
+    assert code == 2 and "plan.txt:5:" in _one_line(err)
+
+
+def test_download_to_a_place_that_cannot_be_written_is_refused_first(capsys, tmp_path):
+    import os
+
+    fifo = tmp_path / "down.fifo"
+    os.mkfifo(fifo)
+    for path in (fifo, tmp_path, tmp_path / "missing" / "down.txt", "/proc/1/down.txt"):
+        code, out, err = run(capsys, "--link", "sim://?state=airborne", "download", str(path))
+        assert code == 2 and str(path) in _one_line(err), (path, err)
+        assert "downloaded" not in out
+
+
 def test_telemetry_prints_log_path_last(capsys, tmp_path):
     code, out, _ = run(
         capsys,
