@@ -217,3 +217,121 @@ def test_logs(capsys, tmp_path_factory, run, fmt):
     logs = tmp_path_factory.mktemp("logs")
     status(capsys, ["logs", "list", "--logs", str(logs)])
     status(capsys, ["logs", "export", run, fmt, "--logs", str(logs)])
+
+
+UAV_LINKS = st.sampled_from(
+    [
+        "sim://",
+        "sim://?state=ready",
+        "sim://?state=airborne",
+        "sim://?state=bogus",
+        "foo://x",
+        "",
+        "tcp://127.0.0.1:1",
+        "tcp://127.0.0.1:99999",
+        "/dev/ttyS99",
+        "serial:///dev/null?baud=x",
+    ]
+)
+UAV_FILES = st.sampled_from(["", "/dev/zero", "/nonexistent/wp.txt", "/etc", "/proc/1/wp.txt"])
+UAV_LOGS = st.sampled_from(["/etc/passwd", "n" * 300, "/proc/1/x", "LOGS"])
+
+
+def _uav_options(operation: str) -> dict[str, st.SearchStrategy]:
+    """Every option of `gcs uav OPERATION`, read from its parser, with a strategy of values:
+    choices drawn from (and beside) its choices, durations short when valid, numbers else."""
+    import argparse
+
+    from gcs.cli import build_parser
+
+    uav = next(
+        a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)
+    ).choices["uav"]
+    ops = next(a for a in uav._actions if isinstance(a, argparse._SubParsersAction))
+    found: dict[str, st.SearchStrategy] = {}
+    for action in ops.choices[operation]._actions:
+        if not action.option_strings or action.option_strings[0] == "-h":
+            continue
+        flag = action.option_strings[-1]
+        if action.choices:
+            found[flag] = st.sampled_from([*action.choices, "x"])
+        elif flag in ("--duration", "--seconds"):
+            found[flag] = SHORT
+        elif flag == "--logs":
+            found[flag] = UAV_LOGS
+        elif flag == "--leader-plan":
+            found[flag] = UAV_FILES
+        else:
+            found[flag] = NUMBERS
+    return found
+
+
+UAV_OPERATIONS = (
+    "zero-pressure", "check-sensors", "status", "failsafe", "home", "takeoff", "land", "loiter",
+    "nav", "manual", "rc", "upload", "download", "follow", "telemetry",
+)  # fmt: skip
+
+
+@pytest.mark.parametrize("operation", UAV_OPERATIONS)
+def test_uav(capsys, tmp_path_factory, operation):
+    """Every `gcs uav` operation with random values for the station's options and its own."""
+    positional = operation in ("upload", "download")
+
+    @PROPERTY
+    @given(
+        common=options(
+            {
+                "--link": UAV_LINKS,
+                "--addr": NUMBERS,
+                "--timeout": NUMBERS,
+                "--retries": NUMBERS,
+                "--logs": UAV_LOGS,
+            }
+        ),
+        extra=options(_uav_options(operation)),
+        file=UAV_FILES,
+    )
+    def drive(common, extra, file):
+        logs = str(tmp_path_factory.mktemp("logs"))
+        common = [logs if v == "LOGS" else v for v in common]
+        extra = [logs if v == "LOGS" else v for v in extra]
+        files = [file or str(tmp_path_factory.mktemp("wp") / "wp.txt")] if positional else []
+        # --logs first: a drawn --logs (later) wins, and nothing lands in the checkout's logs/
+        status(capsys, ["uav", "--logs", logs, *common, operation, *extra, *files])
+
+    drive()
+
+
+@pytest.fixture
+def agent_returns_at_once(monkeypatch):
+    """`gcs agent`'s Zenoh node replaced: only its option handling and its link are tested."""
+    import gcs.agents.agent
+
+    class StandIn:
+        late = 0
+
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def run_forever(self):
+            return 0
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(gcs.agents.agent, "Agent", StandIn)
+
+
+@PROPERTY
+@given(
+    extra=options(
+        {
+            "--run": st.sampled_from(["r1", "", "a/b", "x" * 300, "*", "run-2"]),
+            "--robot": st.one_of(NUMBERS, st.integers(0, 6).map(str)),
+            "--link": st.one_of(LINKS.map(lambda s: s.split("=", 1)[1]), st.just("sim://")),
+            "--zenoh": st.sampled_from(["tcp/127.0.0.1:1", "", "nonsense", "udp/[::1]:x"]),
+        }
+    )
+)
+def test_agent(capsys, agent_returns_at_once, extra):
+    status(capsys, ["agent", *extra])
