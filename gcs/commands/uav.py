@@ -237,7 +237,12 @@ def _telemetry(st, args) -> int:
     a = args.addr
     lg = st.start_telemetry_log(a)
     try:
-        st.run_for(args.seconds)
+        end = st.now() + args.seconds
+        while end - st.now() > 1e-3 and st.write_error is None:
+            st.run_for(min(1.0, end - st.now()))
+    except KeyboardInterrupt as exc:
+        st.stop_reason = f"interrupted by {getattr(exc, 'name', 'SIGINT')}"
+        raise
     finally:
         h = st.link_health(a)
         lost = [e for e in st.events if e.kind == "link" and e.alert and e.addr == a]
@@ -245,6 +250,11 @@ def _telemetry(st, args) -> int:
         done = st.stop_telemetry_log(a)
         print(h)
     answered = st.adapter.poll_health(a).polls_answered > 0
+    if st.write_error is not None:
+        st.stop_reason = st.write_error
+        print(f"telemetry: STOPPED at t {st.now():.1f} s, {st.write_error}")
+        print(lg.data)
+        return 1
     if not answered:
         print("telemetry: NO REPLIES, " + done.message)
     elif lost or state == "lost":
@@ -334,7 +344,8 @@ def _follow(args) -> int:
         print(r.message, flush=True)
         if r.ok:
             code = _fly(st, fm, args, progress)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        st.stop_reason = f"interrupted by {getattr(exc, 'name', 'SIGINT')}"
         progress.end()
         print("interrupted: follower told to loiter, logs flushed", flush=True)
         raise
@@ -359,7 +370,13 @@ def _fly(st, fm, args, progress: _Progress) -> int:
         dead = [a for a in (args.leader, args.follower) if st.link_state(a) == "lost"]
         if dead:
             progress.end()
-            print(f"link lost with aircraft {', '.join(map(str, dead))}: follow ended")
+            st.stop_reason = f"link lost with aircraft {', '.join(map(str, dead))}"
+            print(f"{st.stop_reason}: follow ended")
+            return 1
+        if st.write_error is not None:  # the follower is told to loiter on the way out
+            progress.end()
+            st.stop_reason = st.write_error
+            print(f"follow STOPPED at t {st.now():.1f} s, {st.write_error}")
             return 1
         lt, ft = st.telemetry(args.leader), st.telemetry(args.follower)
         if lt is not None and ft is not None:
@@ -371,7 +388,8 @@ def _fly(st, fm, args, progress: _Progress) -> int:
             )
     progress.end()
     if not fm.active:
-        print(f"follower suspended: {fm.stop_reason}")
+        st.stop_reason = f"follower suspended: {fm.stop_reason}"
+        print(st.stop_reason)
         return 1
     return 0
 

@@ -67,6 +67,11 @@ class StationCore:
         self.scribe = Scribe(threaded=not lockstep, on_error=self._write_failed)
         self._write_errors: set[str] = set()
         """Every disk write goes through it: polling never waits behind a file."""
+        self.write_error: str | None = None
+        """The first log or event write that failed (a full disk, a file-size limit): the
+        headless commands stop on it."""
+        self.stop_reason = ""
+        """Why a headless command stopped before its duration (recorded in metadata.json)."""
         self.eventlog = EventLog(self.now, self.scribe)
         self._lock = self.eventlog.lock
         self.events: list[Event] = self.eventlog.events
@@ -179,6 +184,8 @@ class StationCore:
     def _write_failed(self, msg: str) -> None:
         """A log or event write failed: one alert per distinct reason (no loop when the event
         file itself cannot be written)."""
+        if self.write_error is None:
+            self.write_error = msg
         if msg not in self._write_errors:
             self._write_errors.add(msg)
             self.eventlog.add(0, "error", msg, alert=True)
@@ -345,6 +352,8 @@ class StationCore:
             "duration": round(self.now() - self._meta["t_start"], 3),
             "link_events": links,
             "alerts": sum(e.alert for e in self.events),
+            "stopped_early": bool(self.stop_reason),
+            "stop_reason": self.stop_reason,
         }
         with contextlib.suppress(OSError):
             write_metadata(self.run_folder, meta)

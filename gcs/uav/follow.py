@@ -349,7 +349,8 @@ class FollowerMode:
                 row[6] = now
                 self.acked += 1
             if kind in ("acked", "failed", "refused") and self.wp_log is not None:
-                self.wp_log.write_row(row)
+                # through the scribe: a full disk is reported there, never raised here
+                self.st.scribe.submit(self.wp_log.write_row, row)
                 self.st.adapter.listeners.remove(done)
 
         self.st.adapter.listeners.append(done)
@@ -402,7 +403,8 @@ class FollowerMode:
         if self._on_telemetry in self.st.adapter.listeners:
             self.st.adapter.listeners.remove(self._on_telemetry)
         if self.wp_log is not None:
-            self.wp_log.close()
+            self.st.scribe.submit(self.wp_log.close)  # after its queued rows
+            self.st.scribe.sync()
             self.wp_log = None
 
     def summary(self) -> list[str]:
