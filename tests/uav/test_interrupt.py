@@ -15,7 +15,13 @@ from gcs.cli import main
 from tests.uav.processes import ENV, GCS, commbox_sim, follow_args
 
 
-def test_sigint_mid_follow_leaves_whole_logs_and_a_summary(tmp_path):
+@pytest.mark.parametrize(
+    "signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=lambda s: signal.Signals(s).name
+)
+def test_a_stop_signal_mid_follow_leaves_whole_logs_and_a_summary(tmp_path, signum):
+    """Issue 12 item 14, issue 16 item 9: exit 128 + signal, the follower told to loiter, the
+    summary, whole logs, the early stop in metadata.json (before: SIGTERM killed it with no
+    summary and the buffered rows lost)."""
     proc = subprocess.Popen(
         [*GCS, *follow_args("sim://?state=airborne", tmp_path, 3000)],
         stdout=subprocess.PIPE,
@@ -29,13 +35,13 @@ def test_sigint_mid_follow_leaves_whole_logs_and_a_summary(tmp_path):
             lines.append(line)
             if line.startswith("t ") and "waypoints" in line:
                 break
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         rest, _ = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
     out = "".join(lines) + rest
-    assert proc.returncode == 130, out
+    assert proc.returncode == 128 + signum, out
     assert "Traceback" not in out and "interrupted" in out
     assert "station-keeping error:" in out and "waypoints acknowledged:" in out
     folder = Path(out.strip().splitlines()[-1])
@@ -44,6 +50,9 @@ def test_sigint_mid_follow_leaves_whole_logs_and_a_summary(tmp_path):
         assert f.read_text().endswith("\n")
         assert np.loadtxt(f, comments="%").size > 0, f.name
     assert "follower disabled by the operator" in (folder / "events.log").read_text()
+    meta = json.loads((folder / "metadata.json").read_text())
+    assert meta["stopped_early"] is True
+    assert meta["stop_reason"] == f"interrupted by {signal.Signals(signum).name}"
 
 
 def test_follow_whose_link_died_says_so_promptly(capsys, tmp_path):
