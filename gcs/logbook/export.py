@@ -60,10 +60,17 @@ def _team(folder: Path, notes: list[str]) -> dict[str, np.ndarray] | None:
         return None
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _replace(target: Path, write: Callable[[IO], None], mode: str) -> None:
     """Write through a temporary file beside `target`, then rename it over `target`."""
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would hide the export from others
         with os.fdopen(fd, mode, **({"newline": ""} if "b" not in mode else {})) as f:
             write(f)
         os.replace(tmp, target)

@@ -99,6 +99,23 @@ def test_export_never_follows_a_planted_symlink(robot_run, tmp_path):
     assert outside.read_text() == "keep me\n"
 
 
+def test_exports_are_readable_as_the_umask_allows(robot_run, tmp_path):
+    """The safe writer's temporary file is 0600; an export is shared like the logs (0644
+    under umask 022), for a lab's Matlab account to read."""
+    import os
+    import stat
+
+    run = _copy(robot_run, tmp_path)
+    old = os.umask(0o022)
+    try:
+        for fmt in ("--csv", "--mat"):
+            assert gcs("logs", "export", str(run), fmt).returncode == 0
+    finally:
+        os.umask(old)
+    for out in [*run.glob("*.csv"), *run.glob("*.mat")]:
+        assert stat.S_IMODE(out.stat().st_mode) == 0o644, out.name
+
+
 @pytest.mark.parametrize("command", [["list"], ["export", "x", "--csv"]])
 def test_logs_pointing_at_a_file_or_a_long_name(capsys, tmp_path, command):
     afile = tmp_path / "file"
