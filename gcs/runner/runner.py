@@ -383,7 +383,7 @@ class Runner:
         try:
             for _ in range(ticks):
                 if cfg.stop is not None and cfg.stop.is_set():
-                    reason = "stopped by the operator"
+                    reason = getattr(cfg.stop, "reason", "") or "stopped by the operator"
                     break
                 sample = self.planner.sample()
                 codes = self._codes(sample.stage)

@@ -110,7 +110,11 @@ class ExperimentService:
         with self._lock:
             return self._version, self._latest
 
-    def stop(self, timeout: float = 5.0) -> None:
+    def stop(self, timeout: float = 5.0, reason: str = "") -> None:
+        """Stop the run; `reason` (e.g. "interrupted by SIGTERM") goes in its metadata
+        instead of "stopped by the operator"."""
+        if reason:
+            self._stop.reason = reason  # type: ignore[attr-defined]  # read by the runner
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout)

@@ -90,7 +90,7 @@ class GcsApp(App[int]):
         self.query_one("#banner", Static).display = False
         loop = asyncio.get_running_loop()
         for signum in STOP_SIGNALS:
-            loop.add_signal_handler(signum, self.exit, 128 + signum)
+            loop.add_signal_handler(signum, self._stop_signal, signum)
         if self.live:
             self.set_interval(1.0 / self.tick_hz, self.tick)
         self.tick()
@@ -333,6 +333,11 @@ class GcsApp(App[int]):
         yield from self.query_one(EditorPane).commands()
         yield from self.query_one(LogsPane).commands()
         yield from self.query_one(UavPane).commands()
+
+    def _stop_signal(self, signum: int) -> None:
+        """SIGTERM or SIGHUP: close as quitting does, the run's metadata naming the signal."""
+        self.gcs.close_reason = f"interrupted by {signal.Signals(signum).name}"
+        self.exit(128 + signum)
 
     def on_unmount(self) -> None:
         self.gcs.close()

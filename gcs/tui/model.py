@@ -365,9 +365,12 @@ class Console:
                 out.append(addr)
         return out
 
+    close_reason = ""
+    """Why the console closes when it is not the operator (a signal): the run's stop reason."""
+
     def close(self) -> None:
         if self.running:
-            self.experiments.stop()
+            self.experiments.stop(reason=self.close_reason)
         if self.uav is not None:
             self.uav.close()
 

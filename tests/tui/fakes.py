@@ -90,7 +90,7 @@ class FixedExperiments:
     def start(self, config) -> None:
         raise RuntimeError("fixed data: no runs")
 
-    def stop(self) -> None:
+    def stop(self, timeout: float = 5.0, reason: str = "") -> None:
         pass
 
 

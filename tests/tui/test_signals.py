@@ -4,6 +4,7 @@ its logs are whole, and the exit status is 128 + the signal."""
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import signal
 import struct
@@ -81,4 +82,6 @@ def test_signal_stops_the_run_and_exits_128_plus_signal(tmp_path, signum):
         assert text.endswith("\n"), f"{path.name} ends in a half line"
         data = np.loadtxt(path, comments="%", ndmin=2)
         assert len(data) >= 10
-    assert (log.parent / "metadata.json").exists()
+    meta = json.loads((log.parent / "metadata.json").read_text())
+    assert meta["stopped_early"] is True
+    assert meta["stop_reason"] == f"interrupted by {signal.Signals(signum).name}"
