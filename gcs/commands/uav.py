@@ -10,12 +10,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import stat
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli import UsageError
+from gcs.inputfile import InputFileError, read_input_file
 
 if TYPE_CHECKING:
     from gcs.uav.results import OpResult
@@ -28,27 +28,14 @@ MAX_WAYPOINT_BYTES = 1024 * 1024
 
 
 def _read_waypoint_text(p: Path) -> str:
-    """The text of a waypoint file: a regular file (a FIFO or a device such as /dev/zero is
-    refused before it is opened) of at most MAX_WAYPOINT_BYTES, ASCII after an optional
-    UTF-8 byte-order mark."""
+    """The text of a waypoint file: ASCII, in a regular file of at most MAX_WAYPOINT_BYTES."""
     try:
-        info = p.stat()
-        if not stat.S_ISREG(info.st_mode):
-            raise UsageError(f"{p}: not a regular file (a folder, FIFO or device)")
-        if info.st_size > MAX_WAYPOINT_BYTES:
-            raise UsageError(
-                f"{p}: the file has {info.st_size} bytes; at most {MAX_WAYPOINT_BYTES} are read"
-            )
-        with open(p, "rb") as f:
-            data = f.read(MAX_WAYPOINT_BYTES + 1)
-    except OSError as exc:
-        raise UsageError(f"{p}: cannot read waypoint file ({exc.strerror})") from None
-    if len(data) > MAX_WAYPOINT_BYTES:  # grew since stat
-        raise UsageError(f"{p}: the file has more than {MAX_WAYPOINT_BYTES} bytes")
-    try:
-        return data.removeprefix(b"\xef\xbb\xbf").decode("ascii").replace("\r\n", "\n")
+        data = read_input_file(p, MAX_WAYPOINT_BYTES)
+        return data.decode("ascii").replace("\r\n", "\n")
+    except InputFileError as exc:
+        raise UsageError(f"{p}: waypoint file: {exc}") from None
     except UnicodeDecodeError as exc:
-        raise UsageError(f"{p}: cannot read waypoint file: not ASCII ({exc.reason})") from None
+        raise UsageError(f"{p}: waypoint file: not ASCII ({exc.reason})") from None
 
 
 def check_waypoint_target(path: str | Path) -> Path:

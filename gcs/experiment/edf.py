@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import re
-import stat
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ import scipy.sparse as sp
 
 from gcs.experiment import topology
 from gcs.experiment.settings import SettingError, SimSettings, apply_line, format_lines
+from gcs.inputfile import InputFileError, read_input_file
 
 MAX_STAGES = 9
 STAGE_SECONDS = 10.0
@@ -409,20 +409,10 @@ def read_edf(path: str | Path) -> Experiment:
     device is refused before it is opened); a UTF-8 byte-order mark is skipped."""
     path = Path(path)
     try:
-        info = path.stat()
-        if not stat.S_ISREG(info.st_mode):
-            raise EdfError(str(path), None, "not a regular file (a folder, FIFO or device)")
-        if info.st_size > MAX_BYTES:
-            raise EdfError(
-                str(path), None, f"the file has {info.st_size} bytes; at most {MAX_BYTES} are read"
-            )
-        with open(path, "rb") as f:
-            data = f.read(MAX_BYTES + 1)
-    except OSError as exc:
-        raise EdfError(str(path), None, f"cannot read the file ({exc.strerror})") from None
-    if len(data) > MAX_BYTES:  # grew since stat
-        raise EdfError(str(path), None, f"the file has more than {MAX_BYTES} bytes")
-    text = data.removeprefix(b"\xef\xbb\xbf").decode("latin-1")
+        data = read_input_file(path, MAX_BYTES)
+    except InputFileError as exc:
+        raise EdfError(str(path), None, str(exc)) from None
+    text = data.decode("latin-1")
     return parse_edf(text, str(path), path.stem)
 
 
