@@ -340,7 +340,7 @@ def _follow(args) -> int:
         progress.end()
         if fm is not None:
             if fm.active:
-                fm.disable()
+                fm.disable(st.stop_reason or f"--duration {args.duration:g} s ended")
             for line in fm.summary():
                 print(line)
             fm.close()

@@ -392,11 +392,12 @@ class FollowerMode:
         modes.set_mode(self.st, self.follower, Mode.LOITER, wait=False)
         self.st.event(self.follower, "follower", f"follower stopped: {reason}; loitering")
 
-    def disable(self) -> OpResult:
+    def disable(self, reason: str = "the operator asked") -> OpResult:
+        """Stop sending and command the follower to loiter; the event says why."""
         self._halt()
         self.suspended = False
         r = modes.set_mode(self.st, self.follower, Mode.LOITER)
-        self.st.event(self.follower, "follower", "follower disabled by the operator")
+        self.st.event(self.follower, "follower", f"follower disabled: {reason}")
         return r
 
     def close(self) -> None:

@@ -240,7 +240,7 @@ def test_follow_interrupted_cleans_up(capsys, tmp_path, monkeypatch):
     for f in folder.glob("*.txt"):
         data = np.loadtxt(f, comments="%")
         assert data.size > 0, f.name
-    assert "follower disabled by the operator" in (folder / "events.log").read_text()
+    assert "follower disabled: interrupted by SIGINT" in (folder / "events.log").read_text()
 
 
 def test_every_log_of_a_uav_run_loads_with_numpy(capsys, tmp_path):

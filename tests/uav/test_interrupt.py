@@ -49,7 +49,8 @@ def test_a_stop_signal_mid_follow_leaves_whole_logs_and_a_summary(tmp_path, sign
     for f in folder.glob("*.txt"):
         assert f.read_text().endswith("\n")
         assert np.loadtxt(f, comments="%").size > 0, f.name
-    assert "follower disabled by the operator" in (folder / "events.log").read_text()
+    name = signal.Signals(signum).name
+    assert f"follower disabled: interrupted by {name}" in (folder / "events.log").read_text()
     meta = json.loads((folder / "metadata.json").read_text())
     assert meta["stopped_early"] is True
     assert meta["stop_reason"] == f"interrupted by {signal.Signals(signum).name}"
@@ -104,4 +105,5 @@ def test_a_uav_run_that_cannot_write_its_logs_stops_and_says_why(tmp_path, opera
     assert meta["stopped_early"] is True and "cannot write the log" in meta["stop_reason"]
     assert meta["duration"] < 3000
     if operation == "follow":
-        assert "follower disabled" in (folder / "events.log").read_text()
+        events = (folder / "events.log").read_text()  # why, not "by the operator"
+        assert "follower disabled: " in events and "cannot write the log" in events
