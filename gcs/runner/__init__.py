@@ -6,6 +6,7 @@ from gcs.runner.runner import (
     RunConfig,
     Runner,
     RunResult,
+    StopRequest,
     TickSnapshot,
     run_experiment,
 )
@@ -16,6 +17,7 @@ __all__ = [
     "RunConfig",
     "RunResult",
     "Runner",
+    "StopRequest",
     "TickSnapshot",
     "run_experiment",
 ]

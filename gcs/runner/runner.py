@@ -112,6 +112,16 @@ class TickSnapshot:
     lost_links: list[int]
 
 
+class StopRequest(threading.Event):
+    """A stop the runner honours at its next tick, with why (recorded in metadata.json)."""
+
+    reason = ""
+
+    def request(self, reason: str = "") -> None:
+        self.reason = reason or self.reason
+        self.set()
+
+
 @dataclass
 class RunConfig:
     experiment: Experiment

@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 from dataclasses import replace
 
-from gcs.runner import RunConfig, Runner, RunResult, TickSnapshot
+from gcs.runner import RunConfig, Runner, RunResult, StopRequest, TickSnapshot
 from gcs.station.events import EventLog
 
 
@@ -18,7 +18,7 @@ class ExperimentService:
         self.events = events or EventLog()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
+        self._stop = StopRequest()
         self._latest: TickSnapshot | None = None
         self._version = 0
         self.result: RunResult | None = None
@@ -34,7 +34,7 @@ class ExperimentService:
         """Start a run in the background (real time by default for a live display)."""
         if self.running:
             raise RuntimeError("an experiment is already running; stop it first")
-        self._stop = threading.Event()
+        self._stop = StopRequest()
         self.config = replace(config, on_tick=self._on_tick, stop=self._stop)
         runner = Runner(self.config)  # validates before the thread starts
         self.result, self.error, self._latest, self._lost = None, None, None, set()
@@ -67,7 +67,7 @@ class ExperimentService:
 
         if self.running:
             raise RuntimeError("an experiment is already running; stop it first")
-        self._stop = threading.Event()
+        self._stop = StopRequest()
         config.on_tick = self._on_tick
         run = DistributedRun(config)
         self.result, self.error, self._latest, self._lost = None, None, None, set()
@@ -113,9 +113,7 @@ class ExperimentService:
     def stop(self, timeout: float = 5.0, reason: str = "") -> None:
         """Stop the run; `reason` (e.g. "interrupted by SIGTERM") goes in its metadata
         instead of "stopped by the operator"."""
-        if reason:
-            self._stop.reason = reason  # type: ignore[attr-defined]  # read by the runner
-        self._stop.set()
+        self._stop.request(reason)
         if self._thread is not None:
             self._thread.join(timeout)
 
