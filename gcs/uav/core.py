@@ -179,8 +179,6 @@ class StationCore:
             self.scribe.submit(self.ensure_run_folder)
         return ev
 
-    _event = event
-
     def _write_failed(self, msg: str) -> None:
         """A log or event write failed: one alert per distinct reason (no loop when the event
         file itself cannot be written)."""
@@ -357,8 +355,6 @@ class StationCore:
         }
         with contextlib.suppress(OSError):
             write_metadata(self.run_folder, meta)
-
-    _ensure_run_folder = ensure_run_folder
 
     # --- shutdown --------------------------------------------------------------------------
     def close(self) -> None:
