@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from pymavlink.generator.mavcrc import x25crc
 
 from sim.mavlink.vehicle import PARAMS
+from sim.uav.fuzz import mutate_payload
 
 HANDLED = [
     mav.MAVLink_heartbeat_message,
@@ -146,18 +147,7 @@ def _mutate(rng: random.Random, frame: bytes) -> bytes:
     if len(frame) < 12 or frame[0] != 0xFD:
         return frame
     msgid = frame[7] | frame[8] << 8 | frame[9] << 16
-    body = bytearray(frame[10 : 10 + frame[1]])
-    kind = rng.randrange(4)
-    if kind == 0 and body:
-        i = rng.randrange(len(body))
-        body[i] ^= 1 << rng.randrange(8)
-    elif kind == 1:
-        del body[rng.randrange(len(body) + 1) :]
-    elif kind == 2:
-        body += rng.randbytes(rng.randrange(1, 40))
-    else:
-        i = rng.randrange(len(body) + 1)
-        body[i:i] = rng.randbytes(rng.randrange(1, 4))
+    body = mutate_payload(rng, frame[10 : 10 + frame[1]])
     if rng.random() < 0.2:
         msgid = rng.choice(ALL_IDS)
     wire = _wire(msgid, bytes(body), frame[4], frame[5], frame[6])

@@ -37,8 +37,10 @@ def _dst(rng: random.Random, aircraft: int) -> int:
     return rng.randrange(0x10000)
 
 
-def _mutate(rng: random.Random, fr: Frame) -> bytes:
-    body = bytearray(fr.payload)
+def mutate_payload(rng: random.Random, payload: bytes) -> bytearray:
+    """One mutation of a valid payload: a flipped bit, a cut, junk appended or inserted (the
+    mutations both simulators' fuzzers use)."""
+    body = bytearray(payload)
     kind = rng.randrange(4)
     if kind == 0 and body:
         i = rng.randrange(len(body))
@@ -50,6 +52,11 @@ def _mutate(rng: random.Random, fr: Frame) -> bytes:
     else:
         i = rng.randrange(len(body) + 1)
         body[i:i] = rng.randbytes(rng.randrange(1, 4))
+    return body
+
+
+def _mutate(rng: random.Random, fr: Frame) -> bytes:
+    body = mutate_payload(rng, fr.payload)
     ptype = fr.type if rng.random() < 0.8 else rng.randrange(256)
     wire = encode_frame(Frame(ptype, fr.src, fr.dst, bytes(body[:400]), fr.pid))
     if rng.random() < 0.2:  # damage after the check: the framing must drop it
