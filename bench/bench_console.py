@@ -3,6 +3,7 @@ experiment running and the two simulated aircraft polled.
 
     python bench/bench_console.py [--seconds 60] [--size 80x24] [--tab experiments|uav]
                                   [--every 5] [--gcs PATH] [--hogs N] [--folder DIR]
+                                  [--follow]
 
 Starts `gcs` in a detached tmux session of the given size in a temporary folder, presses F5
 (start the loaded experiment) and the tab key, then samples the process's CPU time and RSS
@@ -68,6 +69,11 @@ def main() -> int:
     ap.add_argument("--gcs", default=str(Path(sys.executable).with_name("gcs")))
     ap.add_argument("--hogs", type=int, default=0, help="busy loops to run beside it")
     ap.add_argument("--folder", help="working folder to keep (default: a temporary one)")
+    ap.add_argument(
+        "--follow",
+        action="store_true",
+        help="aircraft start airborne and aircraft 2 follows aircraft 1 (a command a second)",
+    )
     args = ap.parse_args()
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
     try:
@@ -97,6 +103,18 @@ def restart(session: str, tab_key: str) -> None:
         time.sleep(0.5)
 
 
+def enable_follower(session: str) -> None:
+    """Follow from the command palette, as an operator would, and confirm."""
+    for keys in (["F3"], ["C-p"], ["-l", "Enable follower"], ["Enter"], ["y"]):
+        tmux("send-keys", "-t", session, *keys)
+        time.sleep(1.0)
+    end = time.monotonic() + 30
+    while "follower 2 on leader 1" not in screen(session):
+        if time.monotonic() > end:
+            raise RuntimeError("follower mode did not start:\n" + screen(session))
+        time.sleep(0.5)
+
+
 def lost_link_events(folder: Path) -> list[str]:
     lines = []
     for path in sorted(folder.rglob("events.log")):
@@ -113,7 +131,11 @@ def soak(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as scratch:
         tmp = args.folder or scratch
         Path(tmp).mkdir(parents=True, exist_ok=True)
-        tmux("new-session", "-d", "-s", session, "-x", width, "-y", height, "-c", tmp, args.gcs)
+        command = [args.gcs]
+        if args.follow:
+            command = [args.gcs, "tui", "--uav-link", "'sim://?state=airborne&clock=wall'"]
+        tmux("new-session", "-d", "-s", session, "-x", width, "-y", height, "-c", tmp,
+             " ".join(command))  # fmt: skip
         try:
             pane = int(tmux("display-message", "-p", "-t", session, "#{pane_pid}").strip())
             pid = pane if Path(f"/proc/{pane}/cmdline").read_bytes().find(b"gcs") >= 0 else 0
@@ -123,6 +145,8 @@ def soak(args: argparse.Namespace) -> int:
                 time.sleep(0.5)
             tmux("send-keys", "-t", session, "F5")
             time.sleep(1.0)
+            if args.follow:
+                enable_follower(session)
             tmux("send-keys", "-t", session, TAB_KEYS[args.tab])
             time.sleep(2.0)
             cpu0, rss0 = cpu_rss(pid)
