@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli import UsageError
+from gcs.commands import common
 from gcs.inputfile import InputFileError, read_input_file
 
 if TYPE_CHECKING:
@@ -418,7 +419,10 @@ def register(subparsers) -> None:
         metavar="K",
         help="resends per packet (default: 8)",
     )
-    p.add_argument("--logs", default="logs", metavar="DIR", help="log folder (default: logs)")
+    p.add_argument(
+        "--logs", type=common.logs_dir, default="logs", metavar="DIR",
+        help="log folder (default: logs)",
+    )  # fmt: skip
     ops = p.add_subparsers(dest="operation", metavar="OPERATION", required=True)
 
     def op(name, help_):
@@ -540,6 +544,7 @@ def register(subparsers) -> None:
     fo.add_argument(
         "--logs",
         dest="logs",
+        type=common.logs_dir,
         metavar="DIR",
         default=argparse.SUPPRESS,
         help="log folder (default: logs)",
@@ -549,6 +554,7 @@ def register(subparsers) -> None:
     te.add_argument(
         "--logs",
         dest="logs",
+        type=common.logs_dir,
         metavar="DIR",
         default=argparse.SUPPRESS,
         help="log folder (default: logs)",

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.cli import main
+from tests.cli.conftest import call, printed_options
 from tests.uav.processes import GCS, commbox_sim, follow_args
 
 
@@ -173,25 +174,11 @@ OPERATIONS = (
 )
 
 
-def _option_helps(capsys, *argv):
-    """(option, help text) of every option in `gcs uav ... --help`, from the printed help."""
-    import re
-
-    import pytest
-
-    with pytest.raises(SystemExit):
-        main(["uav", *argv, "--help"])
-    text = capsys.readouterr().out
-    body = text.split("options:", 1)[1]
-    entries = re.split(r"\n(?=  -)", body)
-    return [(e.split()[0], " ".join(e.split())) for e in entries if e.strip().startswith("-")]
-
-
 def test_every_option_has_help_stating_its_default(capsys):
     checked = 0
     for argv in [(), *((op,) for op in OPERATIONS)]:
-        for opt, text in _option_helps(capsys, *argv):
-            if opt.startswith("-h"):
+        for opt, _, text in printed_options(capsys, "uav", *argv):
+            if opt == "--help":
                 continue
             assert "default" in text or "required" in text, (argv, opt, text)
             checked += 1
@@ -301,3 +288,19 @@ def test_follow_progress_is_one_line_rewritten_on_a_terminal(tmp_path):
     assert proc.returncode == 0, out
     assert out.count("\r\x1b[K") >= 3  # the progress line rewritten in place, once a second
     assert "station-keeping error: RMS" in out and "nan" not in out.lower()
+
+
+def test_logs_folder_that_cannot_be_made_is_refused_first(capsys, tmp_path):
+    """`--logs` a file, under a file or a name too long: exit 2 and one line naming it, at
+    either place the option is given (it ended in a traceback after the link was open)."""
+    a_file = tmp_path / "a-file"
+    a_file.write_text("x")
+    for logs in (a_file, a_file / "runs", tmp_path / ("n" * 300)):
+        for argv in (
+            ["--logs", str(logs), "telemetry", "--seconds", "1"],
+            ["telemetry", "--seconds", "1", "--logs", str(logs)],
+            ["follow", "--leader", "1", "--follower", "2", "--logs", str(logs)],
+        ):
+            code, _, err = call(capsys, "uav", "--link", "sim://?state=airborne", *argv)
+            assert code == 2, (argv, err)
+            assert "--logs" in _one_line(err)
