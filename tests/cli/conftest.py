@@ -58,3 +58,29 @@ def load_whole(path: Path) -> np.ndarray:
 @pytest.fixture
 def logs(tmp_path) -> Path:
     return tmp_path / "logs"
+
+
+def printed_options(capsys, *argv: str) -> list[tuple[str, list[str] | None, str]]:
+    """(flag, choices or None, whole help entry) of every option `gcs ARGV --help` prints:
+    read from the help a user sees rather than from argparse's private parser attributes."""
+    import re
+
+    from gcs.cli import main
+
+    with pytest.raises(SystemExit):
+        main([*argv, "--help"])
+    body = capsys.readouterr().out.split("options:", 1)[1]
+    found = []
+    for entry in re.split(r"\n(?=  -)", body):
+        tokens = entry.split()
+        if not tokens or not tokens[0].startswith("-"):
+            continue
+        flags = []
+        for token in tokens:  # "-a, --alt M" or "--mode {a,b}": flags lead the entry
+            if not token.startswith("-"):
+                break
+            flags.append(token.rstrip(","))
+        after = tokens[len(flags)] if len(tokens) > len(flags) else ""
+        choices = after.strip("{}").split(",") if after.startswith("{") else None
+        found.append((flags[-1], choices, " ".join(tokens)))
+    return found

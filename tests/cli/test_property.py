@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gcs.cli import main
+from tests.cli.conftest import printed_options
 
 NUMBERS = st.one_of(
     st.sampled_from(["nan", "inf", "-inf", "1e308", "-1", "0", "1e-300", "", "abc", "1,2", "0x10"]),
@@ -237,24 +238,16 @@ UAV_FILES = st.sampled_from(["", "/dev/zero", "/nonexistent/wp.txt", "/etc", "/p
 UAV_LOGS = st.sampled_from(["/etc/passwd", "n" * 300, "/proc/1/x", "LOGS"])
 
 
-def _uav_options(operation: str) -> dict[str, st.SearchStrategy]:
-    """Every option of `gcs uav OPERATION`, read from its parser, with a strategy of values:
-    choices drawn from (and beside) its choices, durations short when valid, numbers else."""
-    import argparse
-
-    from gcs.cli import build_parser
-
-    uav = next(
-        a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)
-    ).choices["uav"]
-    ops = next(a for a in uav._actions if isinstance(a, argparse._SubParsersAction))
+def _uav_options(capsys, operation: str) -> dict[str, st.SearchStrategy]:
+    """Every option of `gcs uav OPERATION`, read from its printed help, with a strategy of
+    values: choices drawn from (and beside) its choices, durations short when valid, numbers
+    else."""
     found: dict[str, st.SearchStrategy] = {}
-    for action in ops.choices[operation]._actions:
-        if not action.option_strings or action.option_strings[0] == "-h":
+    for flag, choices, _ in printed_options(capsys, "uav", operation):
+        if flag == "--help":
             continue
-        flag = action.option_strings[-1]
-        if action.choices:
-            found[flag] = st.sampled_from([*action.choices, "x"])
+        if choices:
+            found[flag] = st.sampled_from([*choices, "x"])
         elif flag in ("--duration", "--seconds"):
             found[flag] = SHORT
         elif flag == "--logs":
@@ -288,7 +281,7 @@ def test_uav(capsys, tmp_path_factory, operation):
                 "--logs": UAV_LOGS,
             }
         ),
-        extra=options(_uav_options(operation)),
+        extra=options(_uav_options(capsys, operation)),
         file=UAV_FILES,
     )
     def drive(common, extra, file):

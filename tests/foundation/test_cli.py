@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from gcs.cli import COMMAND_MODULES, build_parser, main
+from gcs.cli import COMMAND_MODULES, main
 
 
 def gcs(*args, cwd=None):
@@ -66,10 +66,7 @@ def test_logs_export(tmp_path, chapter2_run):
 
 
 def test_every_command_has_help(capsys):
-    parser = build_parser()
-    names = [n for n in COMMAND_MODULES if n in parser._subparsers._group_actions[0].choices]
-    assert {"run", "edf", "logs", "sim"} <= set(names)
-    for name in names:
+    for name in COMMAND_MODULES:
         with pytest.raises(SystemExit) as exit_:
             main([name, "--help"])
         assert exit_.value.code == 0
