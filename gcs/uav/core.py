@@ -9,6 +9,7 @@ import contextlib
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +40,35 @@ class CommandRecord:
     @property
     def reason(self) -> str:
         return self.cmd.reason
+
+
+KEEP_COMMANDS = 1000
+"""Command records the station keeps (the console's table shows the newest 40)."""
+
+
+class CommandHistory:
+    """The commands sent this session: the newest `keep` records and the count of all, so
+    that a long flight (a follower sends one a second) does not grow the station."""
+
+    def __init__(self, keep: int = KEEP_COMMANDS) -> None:
+        self._records: deque[CommandRecord] = deque(maxlen=keep)
+        self.total = 0
+        self._lock = threading.Lock()
+
+    def add(self, record: CommandRecord) -> None:
+        with self._lock:
+            self._records.append(record)
+            self.total += 1
+
+    def newest(self, k: int) -> tuple[int, list[CommandRecord]]:
+        """(number of the first, records) of the newest k (at most `keep`), numbered from the
+        session's first command."""
+        with self._lock:
+            records = list(self._records)[-k:] if k > 0 else []
+            return self.total - len(records), records
+
+    def __len__(self) -> int:
+        return self.total
 
 
 class StationCore:
@@ -77,7 +107,7 @@ class StationCore:
         self.events: list[Event] = self.eventlog.events
         self.links = LinkMonitor(adapter.poll_period)
         self.watch = ModeWatch()
-        self.commands: list[CommandRecord] = []
+        self.commands = CommandHistory()
         self.loggers: dict[int, TelemetryLogger] = {}
         self.logs_dir = Path(logs_dir)
         self.run_name = run_name
@@ -153,8 +183,7 @@ class StationCore:
     # --- commands --------------------------------------------------------------------------
     def command(self, addr: int, cmd: Pending, wait: bool = True) -> Pending:
         """Record a send (the console's command table) and, unless told not to, wait."""
-        with self._lock:
-            self.commands.append(CommandRecord(self.now(), addr, cmd.desc, cmd))
+        self.commands.add(CommandRecord(self.now(), addr, cmd.desc, cmd))
         if wait:
             self.wait(cmd)
         return cmd

@@ -16,6 +16,7 @@ from gcs.logbook import LogWriter
 from gcs.runner import TickSnapshot
 from gcs.station.events import Event, EventLog
 from gcs.tui.app import build_app
+from gcs.uav.core import CommandHistory
 from gcs.uav.telemetry import Telemetry
 
 T_END = 23.4
@@ -180,14 +181,16 @@ class FixedUav:
         self._lock = threading.RLock()
         self.events: list = []
         self.loggers: dict = {}
-        self.commands = [
+        self.commands = CommandHistory()
+        for record in [
             Record(12.0, 1, "zero pressure", "acked"),
             Record(14.5, 1, "check sensors", "acked"),
             Record(20.1, 1, "take-off waypoint", "acked"),
             Record(20.2, 1, "mode takeoff", "acked"),
             Record(61.0, 2, "mode nav", "failed", "refused: navigation without waypoints"),
             Record(70.3, 2, "follower waypoint", "pending"),
-        ]
+        ]:
+            self.commands.add(record)
 
         self.acked_upto = 0
         self.lost: set[int] = set()

@@ -215,5 +215,5 @@ async def test_the_command_table_keeps_the_newest_rows_while_a_follower_runs(air
             await pilot.pause()
         table = app.query_one("#uav-commands", DataTable)
         assert table.row_count == COMMAND_ROWS
-        newest = commands[-1]
+        (newest,) = commands.newest(1)[1]
         assert table.get_row_at(COMMAND_ROWS - 1)[2] == newest.desc

@@ -277,3 +277,21 @@ def test_killed_station_leaves_complete_logs_and_aircraft_failsafe(served_world,
         t_act = next(t for t, b in ap.failsafe_actions if b == P.Failsafe.COMM_LOSS)
         assert t_act - t_kill <= 3.0 + 0.5
         assert ap.mode == Mode.HOME
+
+
+def test_a_long_follow_keeps_the_newest_commands_and_counts_all(tmp_path):
+    """A follower sends a waypoint a second for as long as it flies: the station keeps the
+    newest records only (the console's memory over hours), and still counts every send."""
+    from gcs.uav.core import CommandHistory
+
+    st = UavStation("sim://?state=airborne", logs_dir=tmp_path)
+    st.commands = CommandHistory(keep=50)
+    try:
+        assert st.enable_follower(1, 2).ok
+        st.run_for(90.0)
+        first, records = st.commands.newest(1000)
+        assert len(st.commands) > 80 and len(records) == 50
+        assert first == len(st.commands) - 50
+        assert all(r.addr == 2 for r in records) and records[-1].t > 85.0
+    finally:
+        st.close()

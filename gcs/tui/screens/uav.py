@@ -488,9 +488,8 @@ class UavPane(Vertical):
         the line below gives the highlighted (else the newest) command in full."""
         uav = self.uav
         cmds = self.query_one("#uav-commands", DataTable)
-        n = len(uav.commands)  # a list the station only appends to: no lock needed to read
-        first = max(0, n - COMMAND_ROWS)
-        records = uav.commands[first:n]
+        first, records = uav.commands.newest(COMMAND_ROWS)
+        n = first + len(records)
         for i in range(max(self._cmd_rows, first), n):
             r = records[i - first]
             cmds.add_row(f"{r.t:4.0f}", str(r.addr), r.desc, r.state, key=str(i))
