@@ -84,16 +84,17 @@ def main() -> int:
 
 
 def run_ended(folder: Path) -> bool:
-    """Whether the newest run folder's metadata says its run has ended (the runner writes
-    `actual_duration_s` only then). Read from the files, not the screen: the status line
-    is on the Experiments tab only."""
-    runs = sorted(folder.glob("logs/*/metadata.json"))
-    if not runs:
-        return False
-    try:
-        return json.loads(runs[-1].read_text()).get("actual_duration_s") is not None
-    except (OSError, ValueError):
-        return False  # being written
+    """Whether the newest experiment run's metadata says it has ended (the runner writes
+    `actual_duration_s` only then; a UAV session's folder has no such key). Read from the
+    files, not the screen: the status line is on the Experiments tab only."""
+    for path in sorted(folder.glob("logs/*/metadata.json"), reverse=True):
+        try:
+            meta = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return False  # being written
+        if "actual_duration_s" in meta:
+            return meta["actual_duration_s"] is not None
+    return False
 
 
 def restart(session: str, tab_key: str) -> None:
