@@ -10,7 +10,7 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -69,6 +69,11 @@ class CommandHistory:
 
     def __len__(self) -> int:
         return self.total
+
+    def __iter__(self) -> Iterator[CommandRecord]:
+        """The kept records, oldest first (a copy: the station may append meanwhile)."""
+        with self._lock:
+            return iter(list(self._records))
 
 
 class StationCore:
