@@ -177,20 +177,15 @@ def rss_mb() -> float:
 
 
 def fuzz(count: int, seed: int = 20261221) -> None:
-    from sim.uav.fuzz import frames
+    from sim.uav.fuzz import Feed, frames
 
     world = UavWorld(2, seed=1)
     prepare(world, "airborne")
     rng = random.Random(seed)
-    t_sim, t0 = 0.0, time.perf_counter()
+    t0 = time.perf_counter()
     step = max(count // 10, 1)
     print(f"{'frames':>9} {'frames/s':>9} {'RSS MB':>7} {'threads':>8} {'fds':>5}")
-    for i, data in enumerate(frames(rng, count, aircraft=2), start=1):
-        world.station_write(data)
-        if i % 50 == 0:
-            t_sim += 0.05
-            world.advance(t_sim)
-            world.station_read()
+    for i in Feed(world).run(frames(rng, count, aircraft=2)):
         if i % step == 0:
             rate = i / (time.perf_counter() - t0)
             fds = len(os.listdir("/proc/self/fd"))

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import random
 import struct
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 from drivers.commbox import packets as P
 from drivers.commbox.framing import START, Frame, encode_frame
@@ -84,3 +84,23 @@ def frames(rng: random.Random, n: int, aircraft: int = 2) -> Iterator[bytes]:
         else:
             fr = Frame(fr.type, fr.src, fr.dst, _payload(rng, fr.type, True), fr.pid)
             yield _mutate(rng, fr)
+
+
+class Feed:
+    """Fuzz data written into a lock-step world's station side (a CommBox or a MAVLink one):
+    every `per_step` pieces its radio and aircraft advance `dt` simulated seconds and what
+    they send back is drained; `t` is the simulated time reached."""
+
+    def __init__(self, world, per_step: int = 50, dt: float = 0.05) -> None:
+        self.world, self.per_step, self.dt = world, per_step, dt
+        self.t = world.t
+
+    def run(self, data: Iterable[bytes]) -> Iterator[int]:
+        """Write each piece; yields the count written so far."""
+        for i, piece in enumerate(data, start=1):
+            self.world.station_write(piece)
+            if i % self.per_step == 0:
+                self.t += self.dt
+                self.world.advance(self.t)
+                self.world.station_read()
+            yield i

@@ -28,6 +28,7 @@ from drivers.mavlink.client import open_client
 from sim.mavlink.fuzz import frames
 from sim.mavlink.link import prepare
 from sim.mavlink.world import MavWorld
+from sim.uav.fuzz import Feed
 
 FRAMES = 100_000
 
@@ -72,15 +73,10 @@ def test_fuzzed_vehicles_in_process_stay_up_and_flat():
     world = MavWorld(2, seed=1)
     prepare(world, "airborne")
     rng = random.Random(20261224)
-    t, rss = 0.0, []
+    fed, rss = Feed(world), []
     before = footprint()
-    for i, data in enumerate(frames(rng, FRAMES, aircraft=2)):
-        world.station_write(data)
-        if i % 50 == 49:
-            t += 0.05
-            world.advance(t)
-            world.station_read()
-        if i % (FRAMES // 4) == FRAMES // 4 - 1:
+    for i in fed.run(frames(rng, FRAMES, aircraft=2)):
+        if i % (FRAMES // 4) == 0:
             rss.append(rss_mb())
     # the fuzz reached the handlers: frames parsed, commands executed, parameters, missions
     v1 = world.vehicles[1]
@@ -89,7 +85,7 @@ def test_fuzzed_vehicles_in_process_stay_up_and_flat():
     assert world.internal_errors == 0, list(world.error_notes)
     assert rss[-1] - rss[1] < 8.0, rss  # bounded logs and caches: no growth
     assert footprint() == before
-    got = served_in_lockstep(world, t)
+    got = served_in_lockstep(world, fed.t)
     assert {a.command for a in got} >= {mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_RUN_PREARM_CHECKS}
 
 
@@ -195,19 +191,19 @@ def main() -> None:
     args = p.parse_args()
     world = MavWorld(2, seed=1)
     prepare(world, "airborne")
-    rng, t, step, t0 = random.Random(args.seed), 0.0, max(args.frames // 10, 1), time.perf_counter()
+    rng, fed, step, t0 = (
+        random.Random(args.seed),
+        Feed(world),
+        max(args.frames // 10, 1),
+        time.perf_counter(),
+    )
     print(f"{'frames':>9} {'frames/s':>9} {'RSS MB':>7} {'threads':>8} {'fds':>5}")
-    for i, data in enumerate(frames(rng, args.frames, aircraft=2), start=1):
-        world.station_write(data)
-        if i % 50 == 0:
-            t += 0.05
-            world.advance(t)
-            world.station_read()
+    for i in fed.run(frames(rng, args.frames, aircraft=2)):
         if i % step == 0:
             rate = i / (time.perf_counter() - t0)
             threads, fds = footprint()
             print(f"{i:9d} {rate:9.0f} {rss_mb():7.1f} {threads:8d} {fds:5d}")
-    served = {a.command for a in served_in_lockstep(world, t)}
+    served = {a.command for a in served_in_lockstep(world, fed.t)}
     print(
         f"uplink frames {world.uplink_frames}, internal errors {world.internal_errors}, executed "
         f"{[len(v.executed) for v in world.vehicles.values()]}, foreign "

@@ -18,7 +18,7 @@ from drivers.commbox import packets as P
 from drivers.commbox.client import CommBoxClient
 from drivers.commbox.packets import Mode
 from gcs.uav.station import UavStation
-from sim.uav.fuzz import frames
+from sim.uav.fuzz import Feed, frames
 from sim.uav.link import WorldTransport, prepare
 from sim.uav.world import UavWorld
 
@@ -52,14 +52,9 @@ def test_fuzzed_endpoint_in_process_stays_up_and_flat():
     world = UavWorld(1, seed=1)
     prepare(world, "airborne")
     rng = random.Random(20261221)
-    t, rss = 0.0, []
-    for i, data in enumerate(frames(rng, FRAMES, aircraft=1)):
-        world.station_write(data)
-        if i % 50 == 49:
-            t += 0.05
-            world.advance(t)
-            world.station_read()
-        if i % (FRAMES // 4) == FRAMES // 4 - 1:
+    fed, rss = Feed(world), []
+    for i in fed.run(frames(rng, FRAMES, aircraft=1)):
+        if i % (FRAMES // 4) == 0:
             rss.append(rss_mb())
     stats = world._station_dec.stats
     # the fuzz reached every layer: framing errors, bad payloads, refusals, executions
@@ -68,7 +63,7 @@ def test_fuzzed_endpoint_in_process_stays_up_and_flat():
     assert world.malformed > 100 and len(ap.executed) > 1_000 and ap.sessions > 100
     assert world.internal_errors == 0, list(world.malformed_notes)
     assert rss[-1] - rss[1] < 8.0, rss  # bounded logs, caches and buffers: no growth
-    answered, reply = served_in_lockstep(world, t)
+    answered, reply = served_in_lockstep(world, fed.t)
     assert answered >= 4 and isinstance(reply, P.Ack)
 
 
