@@ -104,3 +104,15 @@ class Feed:
                 self.world.advance(self.t)
                 self.world.station_read()
             yield i
+
+
+def send_chunked(sock, data: Iterable[bytes], size: int = 2_000) -> None:
+    """Send fuzz data over a socket in chunks of about `size` bytes (pieces straddle chunk
+    boundaries, as a byte stream would cut them)."""
+    chunk = bytearray()
+    for piece in data:
+        chunk += piece
+        if len(chunk) > size:
+            sock.sendall(chunk)
+            chunk.clear()
+    sock.sendall(chunk)

@@ -28,7 +28,7 @@ from drivers.mavlink.client import open_client
 from sim.mavlink.fuzz import frames
 from sim.mavlink.link import prepare
 from sim.mavlink.world import MavWorld
-from sim.uav.fuzz import Feed
+from sim.uav.fuzz import Feed, send_chunked
 
 FRAMES = 100_000
 
@@ -159,13 +159,7 @@ def served_and_flat(pid: int, url: str, host: str, port: int) -> None:
     deaf.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     for _ in range(3):
         with socket.create_connection((host, port)) as s:
-            chunk = bytearray()
-            for data in frames(rng, 5_000, aircraft=1):
-                chunk += data
-                if len(chunk) > 2_000:
-                    s.sendall(chunk)
-                    chunk.clear()
-            s.sendall(chunk)
+            send_chunked(s, frames(rng, 5_000, aircraft=1))
         for _ in range(20):
             socket.create_connection((host, port)).close()
         deaf.sendall(b"\xfd\x00" * 100)

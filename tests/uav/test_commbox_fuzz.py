@@ -18,7 +18,7 @@ from drivers.commbox import packets as P
 from drivers.commbox.client import CommBoxClient
 from drivers.commbox.packets import Mode
 from gcs.uav.station import UavStation
-from sim.uav.fuzz import Feed, frames
+from sim.uav.fuzz import Feed, frames, send_chunked
 from sim.uav.link import WorldTransport, prepare
 from sim.uav.world import UavWorld
 
@@ -78,13 +78,7 @@ def test_fuzzed_endpoint_over_tcp_stays_up_and_flat(served_world, tmp_path):
     deaf.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     for _ in range(3):
         with socket.create_connection(("127.0.0.1", port)) as s:
-            chunk = bytearray()
-            for data in frames(rng, 3_000, aircraft=1):
-                chunk += data
-                if len(chunk) > 2_000:
-                    s.sendall(chunk)
-                    chunk.clear()
-            s.sendall(chunk)
+            send_chunked(s, frames(rng, 3_000, aircraft=1))
         for _ in range(20):  # connect and hang up at once
             socket.create_connection(("127.0.0.1", port)).close()
         for _ in range(20):
